@@ -1,0 +1,1 @@
+//! `slopedem bench ...` subcommands.

@@ -1,0 +1,1 @@
+//! Dynamics: the step plan, the integrator, damping, the time-step bound.

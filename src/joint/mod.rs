@@ -1,0 +1,1 @@
+//! Joint stiffness and strength (seed paper section 4.1).

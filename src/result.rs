@@ -1,0 +1,239 @@
+//! The result document (contract section 2), plus what slopedem adds so that an engineer can
+//! see what was computed, with what settings, and how far to trust it.
+//!
+//! Every float in here is finite: the driver checks the state before it builds a result, and
+//! [`ResultDoc::assert_finite`] is a last guard used by tests and the service.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Stop criterion met, no block flagged sliding.
+    Stable,
+    /// Stop criterion met on the non-sliding blocks, some blocks flagged sliding.
+    Sliding,
+    /// Duration or max_steps reached first (or stop mode `none`).
+    Unconverged,
+    /// Numerical blow-up detected; `stop_reason` names the step and the block.
+    Diverged,
+}
+
+impl Outcome {
+    /// The contract's name of the outcome.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Stable => "stable",
+            Outcome::Sliding => "sliding",
+            Outcome::Unconverged => "unconverged",
+            Outcome::Diverged => "diverged",
+        }
+    }
+}
+
+/// One energy record (seed eq. 22–24).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EnergyRecord {
+    /// Step number (0 is the initial state).
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Ek = Σ ½·m·|v|² + ½·ωᵀ·I·ω over the free blocks, J (velocities at the step, i.e. the
+    /// mean of the two leapfrog half-step values).
+    pub kinetic: f64,
+    /// E'k = Ek − Ek of the blocks flagged sliding, J.
+    pub kinetic_nonsliding: f64,
+    /// Number of blocks flagged sliding.
+    pub sliding_blocks: u32,
+}
+
+/// Final state of one block.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockResult {
+    /// Block id.
+    pub id: String,
+    /// Whether the block is a fixed boundary.
+    #[serde(default)]
+    pub fixed: bool,
+    /// Sliding flag at the last step.
+    pub sliding: bool,
+    /// First step at which the block was flagged sliding, if ever.
+    pub first_sliding_step: Option<u64>,
+    /// Displacement of the centroid, m.
+    pub displacement: [f64; 3],
+    /// Rotation vector (axis × angle, rad) from the initial orientation.
+    pub rotation: [f64; 3],
+    /// Velocity of the centroid, m/s.
+    pub velocity: [f64; 3],
+    /// Angular velocity, rad/s, world frame.
+    pub angular_velocity: [f64; 3],
+}
+
+/// Resolved stiffness of one joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JointReport {
+    /// Normal stiffness per unit area, N/m³.
+    pub kn: f64,
+    /// Shear stiffness per unit area, N/m³.
+    pub ks: f64,
+    /// π1 = E/(L·Kn) where defined (rock and infill forms), else null.
+    pub pi1: Option<f64>,
+    /// Friction angle, degrees.
+    pub friction_deg: f64,
+    /// Peak cohesion, Pa.
+    pub cohesion: f64,
+    /// Peak tensile strength, Pa.
+    pub tensile_strength: f64,
+    /// Which stiffness form the scene used: direct, wave, rock or infill.
+    pub stiffness_form: String,
+    /// Number of contact faces that use this joint.
+    pub contacts: usize,
+}
+
+/// Counts, settings and warnings: how the run was set up and how far to trust it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Diagnostics {
+    /// Number of contact faces.
+    pub contacts: usize,
+    /// Number of lumped points.
+    pub lumped_points: usize,
+    /// Number of blocks, and of free blocks.
+    pub blocks: usize,
+    /// Free (integrated) blocks.
+    pub free_blocks: usize,
+    /// What the step plan left out of the hot loop for this scene.
+    pub left_out: Vec<String>,
+    /// Things the engineer should read before signing.
+    pub warnings: Vec<String>,
+    /// Settings the run actually used (defaults resolved).
+    pub settings: Settings,
+    /// The upper bound ω_max of the highest natural frequency used for dt, rad/s.
+    pub omega_max: f64,
+    /// Largest |Ek − E_budget| style check: the peak kinetic energy seen, J.
+    pub peak_kinetic: f64,
+    /// Set-up time (geometry, contacts, LPs), s.
+    pub setup_seconds: f64,
+    /// Blocks generated from a slope form, when the scene used one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub generated: Option<serde_json::Value>,
+}
+
+/// The settings a run used, with every default resolved.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Settings {
+    /// slopedem version.
+    pub solver_version: String,
+    /// SHA-256 of the scene's canonical JSON.
+    pub scene_hash: String,
+    /// Whether dt was automatic.
+    pub dt_automatic: bool,
+    /// dt_factor used for automatic dt.
+    pub dt_factor: f64,
+    /// Lumped-point rule.
+    pub lp_rule: String,
+    /// Lumped-point refinement.
+    pub lp_refine: u32,
+    /// Mass damping ζm.
+    pub damping_mass: f64,
+    /// Contact damping ζc.
+    pub damping_contact: f64,
+    /// Stop mode and its parameters.
+    pub stop: serde_json::Value,
+    /// Steps between records.
+    pub record_every: u64,
+    /// Rotation integrated or not.
+    pub rotation: bool,
+    /// The rule by which blocks are flagged sliding.
+    pub sliding_rule: String,
+}
+
+/// One strength-reduction trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FosTrial {
+    /// Trial factor F.
+    pub factor: f64,
+    /// `stable` or `failed`.
+    pub verdict: String,
+    /// Steps run.
+    pub steps: u64,
+    /// Largest block displacement from the equilibrium state, m.
+    pub max_displacement: f64,
+    /// Wall time of the trial, s.
+    pub wall_seconds: f64,
+}
+
+/// The factor of safety by strength reduction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FosReport {
+    /// The factor of safety.
+    pub factor: f64,
+    /// [stable, failed] bracket.
+    pub bracket: [f64; 2],
+    /// Every trial in order.
+    pub trials: Vec<FosTrial>,
+    /// Blocks that fail just above the factor.
+    pub mechanism: Vec<String>,
+}
+
+/// The result document.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResultDoc {
+    /// Scene label.
+    pub label: String,
+    /// How the run ended.
+    pub outcome: Outcome,
+    /// Why it stopped, in words.
+    pub stop_reason: String,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time reached, s.
+    pub time: f64,
+    /// Time step used, s.
+    pub dt: f64,
+    /// 2/ω_max (reduced for contact damping), s.
+    pub critical_dt: f64,
+    /// Wall time of the run, s.
+    pub wall_seconds: f64,
+    /// Energy history.
+    pub energy: Vec<EnergyRecord>,
+    /// Final block states.
+    pub blocks: Vec<BlockResult>,
+    /// Resolved joints.
+    pub joints: BTreeMap<String, JointReport>,
+    /// Counts, settings, warnings.
+    pub diagnostics: Diagnostics,
+    /// Factor of safety, for `analysis: "fos"`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fos: Option<FosReport>,
+}
+
+impl ResultDoc {
+    /// True when every number in the document is finite (no NaN or infinity ever leaves).
+    pub fn is_finite(&self) -> bool {
+        fn all(v: &serde_json::Value) -> bool {
+            match v {
+                serde_json::Value::Number(n) => n.as_f64().is_none_or(f64::is_finite),
+                serde_json::Value::Array(a) => a.iter().all(all),
+                serde_json::Value::Object(o) => o.values().all(all),
+                _ => true,
+            }
+        }
+        // serde_json refuses non-finite floats (serialises them as null), so check the raw
+        // fields that could carry them too.
+        let raw_ok = [self.time, self.dt, self.critical_dt, self.wall_seconds]
+            .iter()
+            .all(|x| x.is_finite())
+            && self.energy.iter().all(|e| e.kinetic.is_finite() && e.kinetic_nonsliding.is_finite())
+            && self.blocks.iter().all(|b| {
+                b.displacement
+                    .iter()
+                    .chain(&b.rotation)
+                    .chain(&b.velocity)
+                    .chain(&b.angular_velocity)
+                    .all(|x| x.is_finite())
+            });
+        raw_ok && serde_json::to_value(self).map(|v| all(&v)).unwrap_or(false)
+    }
+}

@@ -1,0 +1,1 @@
+//! The REST service (axum + SQLite): routes, store, workers.
