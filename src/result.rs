@@ -72,7 +72,7 @@ pub struct BlockResult {
 }
 
 /// Resolved stiffness of one joint.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JointReport {
     /// Normal stiffness per unit area, N/m³.
     pub kn: f64,
