@@ -1,1 +1,98 @@
-fn main() {}
+//! The `slopedem` binary: a thin command line over the library.
+//!
+//! - `slopedem run SCENE.json [--out RESULT.json] [--threads N]`
+//! - `slopedem serve [--db PATH] [--bind ADDR] [--workers N] ...`
+//! - `slopedem bench ...`
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "slopedem", version, about = "Face-to-face rigid block DEM for rock slopes")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene in-process and write the result document.
+    Run(RunArgs),
+    /// Start the REST service.
+    Serve(slopedem::service::ServeArgs),
+    /// Benchmarks.
+    Bench(slopedem::bench::BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scene document (JSON).
+    scene: std::path::PathBuf,
+    /// Write the result here instead of stdout.
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
+    /// Solver threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run(args) => run(args),
+        Command::Serve(args) => match slopedem::service::serve(args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("slopedem serve: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Bench(args) => match slopedem::bench::main(args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("slopedem bench: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
+    }
+}
+
+fn run(args: RunArgs) -> ExitCode {
+    let text = match std::fs::read_to_string(&args.scene) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("slopedem run: cannot read {}: {e}", args.scene.display());
+            return ExitCode::from(2);
+        }
+    };
+    let scene = match slopedem::scene::parse_scene(&text) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("slopedem run: scene rejected: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let options = slopedem::analysis::RunOptions { threads: args.threads, max_wall_seconds: None };
+    let result = match slopedem::analysis::run(&scene, &options, &mut slopedem::analysis::NoObserver) {
+        Ok(r) => r,
+        Err(slopedem::analysis::RunError::Scene(e)) => {
+            eprintln!("slopedem run: scene rejected: {e}");
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            eprintln!("slopedem run: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let json = serde_json::to_string_pretty(&result).expect("result serialises");
+    match args.out {
+        Some(path) => {
+            if let Err(e) = std::fs::write(&path, json + "\n") {
+                eprintln!("slopedem run: cannot write {}: {e}", path.display());
+                return ExitCode::FAILURE;
+            }
+        }
+        None => println!("{json}"),
+    }
+    ExitCode::SUCCESS
+}

@@ -1,0 +1,5 @@
+//! One integration-test binary (each tests/*.rs would link its own), with a module per area.
+
+mod physics;
+mod scene_errors;
+mod service;
