@@ -192,8 +192,9 @@ pub struct ResultDoc {
     pub time: f64,
     /// Time step used, s.
     pub dt: f64,
-    /// 2/ω_max (reduced for contact damping), s.
-    pub critical_dt: f64,
+    /// Stability limit of the step, 2/ω_max (reduced for contact damping), s; null when the
+    /// scene has no contacts (nothing elastic, no limit).
+    pub critical_dt: Option<f64>,
     /// Wall time of the run, s.
     pub wall_seconds: f64,
     /// Energy history.
@@ -222,7 +223,7 @@ impl ResultDoc {
         }
         // serde_json refuses non-finite floats (serialises them as null), so check the raw
         // fields that could carry them too.
-        let raw_ok = [self.time, self.dt, self.critical_dt, self.wall_seconds]
+        let raw_ok = [self.time, self.dt, self.critical_dt.unwrap_or(0.0), self.wall_seconds]
             .iter()
             .all(|x| x.is_finite())
             && self.energy.iter().all(|e| e.kinetic.is_finite() && e.kinetic_nonsliding.is_finite())

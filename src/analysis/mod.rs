@@ -4,7 +4,10 @@
 //! A caller (the CLI, the service's worker, a benchmark) passes an [`Observer`] that sees the
 //! energy records and slide-flag transitions as they happen and can cancel the run.
 
+pub mod dynamic;
+
 use crate::result::{EnergyRecord, ResultDoc};
+use crate::scene::Analysis;
 use crate::scene::{Scene, SceneError};
 
 /// What a caller can tell the running solver after each step.
@@ -30,7 +33,7 @@ pub struct Progress {
 }
 
 /// Sees a run as it happens. Every method has a no-op default.
-pub trait Observer {
+pub trait Observer: Send {
     /// A new energy record (in step order).
     fn on_energy(&mut self, _trial: u32, _record: &EnergyRecord) {}
     /// Block `block` (index into the result's block list, id `id`) changed its sliding flag
@@ -83,6 +86,16 @@ pub enum RunError {
 
 /// Runs a validated scene to its end and returns the result document.
 pub fn run(scene: &Scene, options: &RunOptions, observer: &mut dyn Observer) -> Result<ResultDoc, RunError> {
-    let _ = (scene, options, observer);
-    todo!("solver")
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = options.threads {
+        builder = builder.num_threads(t.max(1));
+    }
+    let pool = builder.build().map_err(|e| RunError::ThreadPool(e.to_string()))?;
+    pool.install(|| match scene.control.analysis {
+        Analysis::Dynamic => dynamic::run_dynamic(scene, options, observer),
+        Analysis::Fos => Err(RunError::Scene(SceneError::invalid(
+            "control.analysis",
+            "\"fos\" (strength reduction) is not available in this build; use \"dynamic\"",
+        ))),
+    })
 }

@@ -3,6 +3,7 @@
 //! (convex clipping in the common plane), and the lumped points placed on it ([`lumped`]).
 
 pub mod lumped;
+pub mod support;
 
 use crate::geometry::{ConvexPolyhedron, Vec3};
 

@@ -8,6 +8,7 @@ mod error;
 mod validate;
 
 pub use error::{SceneError, SceneErrorKind};
+pub use validate::{block_polyhedron, MAX_LP_REFINE};
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

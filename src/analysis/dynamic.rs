@@ -1,0 +1,417 @@
+//! One dynamic run: set-up, time step, the step loop with its records, sliding flags, stop
+//! criteria (seed eq. 24, 25) and divergence checks, and the result document.
+
+use super::{Control, Observer, Progress, RunError, RunOptions};
+use crate::dynamics::{frequency_bound, v3, Built, Model, StepMode, Stepper};
+use crate::result::{BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings};
+use crate::scene::{Scene, StopMode};
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// Steps between divergence checks at most (also bounded by `record_every`): an unstable
+/// mode grows by a bounded factor per step, so a short interval catches it while the state
+/// is still finite.
+const MAX_CHECK_INTERVAL: u64 = 16;
+
+/// How blocks are flagged sliding (reported in `diagnostics.settings.sliding_rule`).
+pub const SLIDING_RULE: &str = "a free block is flagged sliding at a record step when, on at least one of its contact faces, every loaded lumped point (closed, |normal gap| > 1e-9·sqrt(face area)) is at its Mohr-Coulomb limit and at least one is loaded; flags are re-evaluated at every record step";
+
+/// The state a run ends in, before it becomes a result document.
+pub struct RunEnd {
+    /// Outcome.
+    pub outcome: Outcome,
+    /// Why it stopped.
+    pub stop_reason: String,
+    /// Steps taken.
+    pub steps: u64,
+}
+
+/// Everything a finished dynamic run knows, for building results (also used by the FoS driver).
+pub struct Run {
+    /// The built model in its final state.
+    pub built: Built,
+    /// The time step.
+    pub dt: f64,
+    /// Energy records.
+    pub energy: Vec<EnergyRecord>,
+    /// First sliding step per block (scene order).
+    pub first_sliding: Vec<Option<u64>>,
+    /// How it ended.
+    pub end: RunEnd,
+    /// Peak kinetic energy, J.
+    pub peak_kinetic: f64,
+}
+
+/// Chooses dt, runs the loop, builds the result.
+pub fn run_dynamic(scene: &Scene, options: &RunOptions, observer: &mut dyn Observer) -> Result<ResultDoc, RunError> {
+    let t0 = Instant::now();
+    let mut built = crate::dynamics::build_model(scene, None)?;
+    let setup_seconds = t0.elapsed().as_secs_f64();
+    let mut warnings = std::mem::take(&mut built.warnings);
+    let bound = frequency_bound(&built.model, built.plan.rotation);
+    let c = &scene.control;
+
+    // Spin of free blocks counts as a frequency for accuracy (not stability).
+    let spin = (0..built.model.blocks.n_free)
+        .map(|i| v3::dot(built.model.blocks.omega[i], built.model.blocks.omega[i]).sqrt())
+        .fold(0.0, f64::max);
+    let dt = match c.dt {
+        Some(dt) => {
+            if let Some(crit) = bound.critical_dt {
+                if dt > crit {
+                    warnings.push(format!(
+                        "control.dt = {dt:e} s is above the critical time step {crit:e} s (2/omega_max): expect the run to diverge"
+                    ));
+                }
+            }
+            dt
+        }
+        None => {
+            let mut dt = f64::INFINITY;
+            if let Some(crit) = bound.critical_dt {
+                dt = c.dt_factor * std::f64::consts::PI * crit;
+            }
+            if spin > 0.0 {
+                dt = dt.min(c.dt_factor * 2.0 * std::f64::consts::PI / spin);
+            }
+            if !dt.is_finite() {
+                dt = c.duration / 1000.0;
+                warnings.push(
+                    "nothing elastic and nothing spinning: dt = duration/1000 (leapfrog is exact under constant gravity)".into(),
+                );
+            }
+            dt
+        }
+    };
+    built.set_time_step(c.damping.mass, dt);
+
+    let run = step_loop(scene, built, dt, options, observer, 0, t0)?;
+    let wall_seconds = t0.elapsed().as_secs_f64();
+    Ok(result_document(scene, run, &bound, dt, warnings, setup_seconds, wall_seconds))
+}
+
+/// The step loop proper. `trial` tags observer calls (0 for a dynamic run).
+pub fn step_loop(
+    scene: &Scene,
+    mut built: Built,
+    dt: f64,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+    trial: u32,
+    t_start: Instant,
+) -> Result<Run, RunError> {
+    let c = &scene.control;
+    let stepper = Stepper::new(&built.model, built.plan, dt);
+    let n_free = built.model.blocks.n_free;
+    let record_every = c.record_every;
+    let check_every = record_every.min(MAX_CHECK_INTERVAL);
+    let n_steps = c.max_steps.min(((c.duration / dt) - 1e-9).ceil().max(1.0) as u64);
+    let wall_limit = match (options.max_wall_seconds, c.max_wall_seconds) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    };
+
+    let ek0 = initial_kinetic(&built.model);
+    let e_scale = energy_scale(&built.model, built.length_scale);
+    let budget0 = ek0 + built.initial_elastic_energy;
+
+    let mut energy = Vec::new();
+    let mut flags = vec![false; n_free];
+    let mut first_sliding: Vec<Option<u64>> = vec![None; built.ids.len()];
+    let mut peak = 0.0f64;
+    let mut prev_record_ek: Option<f64> = None;
+    let mut last_kinetic = ek0;
+    let mut end: Option<RunEnd> = None;
+    let mut n = 0u64;
+    loop {
+        let last = n == n_steps;
+        let record = last || n % record_every == 0;
+        let check = record || n % check_every == 0;
+        let mode = StepMode { save: check, energy: check, track: record };
+        stepper.forces_and_kick(&mut built.model, n == 0, mode);
+        let time = n as f64 * dt;
+        if check {
+            let b = &built.model.blocks;
+            let ek: f64 = b.kinetic.iter().sum();
+            let work = gravity_work(&built.model);
+            let budget = budget0 + work;
+            if !ek.is_finite() || ek > 2.0 * budget + 1e-9 * e_scale {
+                let reason = divergence_reason(&built, n, time, ek, budget);
+                end = Some(RunEnd { outcome: Outcome::Diverged, stop_reason: reason, steps: n });
+            }
+            peak = peak.max(if ek.is_finite() { ek } else { 0.0 });
+            last_kinetic = if ek.is_finite() { ek } else { last_kinetic };
+            if record && end.is_none() {
+                let mut sliding_ek = 0.0;
+                let mut count = 0u32;
+                for i in 0..n_free {
+                    let s = b.sliding[i];
+                    if s {
+                        sliding_ek += b.kinetic[i];
+                        count += 1;
+                    }
+                    if s != flags[i] {
+                        flags[i] = s;
+                        let scene_idx = built.scene_of(i);
+                        if s && first_sliding[scene_idx].is_none() {
+                            first_sliding[scene_idx] = Some(n);
+                        }
+                        observer.on_slide_flag(trial, n, scene_idx, &built.ids[scene_idx], s);
+                    }
+                }
+                let rec = EnergyRecord {
+                    step: n,
+                    time,
+                    kinetic: ek,
+                    kinetic_nonsliding: (ek - sliding_ek).max(0.0),
+                    sliding_blocks: count,
+                };
+                observer.on_energy(trial, &rec);
+                energy.push(rec);
+                if n >= c.stop.min_steps && !last {
+                    let met = match c.stop.mode {
+                        StopMode::None => false,
+                        StopMode::NonslidingEnergy => rec.kinetic_nonsliding <= c.stop.tolerance * peak,
+                        StopMode::RelativeChange => match prev_record_ek {
+                            Some(p) if ek == 0.0 => p == 0.0,
+                            Some(p) => ((ek - p) / ek).abs() < c.stop.epsilon,
+                            None => false,
+                        },
+                    };
+                    if met {
+                        let outcome = if count > 0 { Outcome::Sliding } else { Outcome::Stable };
+                        let what = match c.stop.mode {
+                            StopMode::NonslidingEnergy => format!(
+                                "E'k = {:.3e} J fell below {:e} x the peak kinetic energy {:.3e} J at step {n}",
+                                rec.kinetic_nonsliding, c.stop.tolerance, peak
+                            ),
+                            _ => format!(
+                                "relative change of Ek between records fell below {:e} at step {n}",
+                                c.stop.epsilon
+                            ),
+                        };
+                        let reason = if count > 0 {
+                            format!("{what}; {count} block(s) flagged sliding")
+                        } else {
+                            what
+                        };
+                        end = Some(RunEnd { outcome, stop_reason: reason, steps: n });
+                    }
+                }
+                prev_record_ek = Some(ek);
+            }
+        }
+        if end.is_none() && last {
+            let reason = if n_steps == c.max_steps && (n_steps as f64) * dt < c.duration * (1.0 - 1e-12) {
+                format!("max_steps = {} reached at t = {:.6} s", c.max_steps, time)
+            } else if c.stop.mode == StopMode::None {
+                format!("duration {} s reached (stop mode none)", c.duration)
+            } else {
+                format!("duration {} s reached before the stop criterion was met", c.duration)
+            };
+            end = Some(RunEnd { outcome: Outcome::Unconverged, stop_reason: reason, steps: n });
+        }
+        if let Some(e) = end {
+            stepper.synchronise(&mut built.model);
+            if energy.last().map(|r| r.step) != Some(n) {
+                // A divergence between records: record where it ended.
+                let b = &built.model.blocks;
+                let ek: f64 = b.kinetic.iter().sum();
+                if ek.is_finite() {
+                    let rec = EnergyRecord { step: n, time, kinetic: ek, kinetic_nonsliding: ek, sliding_blocks: 0 };
+                    observer.on_energy(trial, &rec);
+                    energy.push(rec);
+                }
+            }
+            return Ok(Run { built, dt, energy, first_sliding, end: e, peak_kinetic: peak });
+        }
+        stepper.drift(&mut built.model);
+        n += 1;
+        let progress = Progress { step: n, time: n as f64 * dt, kinetic: last_kinetic, trial };
+        if observer.on_step(&progress) == Control::Cancel {
+            return Err(RunError::Cancelled { step: n });
+        }
+        if let Some(limit) = wall_limit {
+            if n % check_every == 0 && t_start.elapsed().as_secs_f64() > limit {
+                return Err(RunError::WallTimeExceeded { limit_seconds: limit, step: n });
+            }
+        }
+    }
+}
+
+
+fn initial_kinetic(m: &Model) -> f64 {
+    let b = &m.blocks;
+    (0..b.n_free)
+        .map(|i| {
+            let v = b.vel[i];
+            let mut e = 0.5 * b.mass[i] * v3::dot(v, v);
+            e += 0.5 * v3::dot(b.ang_mom[i], b.omega[i]);
+            e
+        })
+        .sum()
+}
+
+/// Work done by gravity since the start, Σ m·g·(x − x0), J.
+fn gravity_work(m: &Model) -> f64 {
+    let b = &m.blocks;
+    (0..b.n_free).map(|i| b.mass[i] * v3::dot(m.gravity, v3::sub(b.pos[i], b.pos0[i]))).sum()
+}
+
+/// An energy scale for "nothing should move" tolerances: Σ m·(|g|·L + |v0|²), J.
+fn energy_scale(m: &Model, length: f64) -> f64 {
+    let b = &m.blocks;
+    let g = v3::dot(m.gravity, m.gravity).sqrt();
+    let s: f64 = (0..b.n_free).map(|i| b.mass[i] * (g * length + v3::dot(b.vel[i], b.vel[i]))).sum();
+    s.max(1e-300)
+}
+
+fn divergence_reason(built: &Built, n: u64, time: f64, ek: f64, budget: f64) -> String {
+    let b = &built.model.blocks;
+    let mut worst = 0usize;
+    let mut worst_e = f64::NEG_INFINITY;
+    for i in 0..b.n_free {
+        let e = b.kinetic[i];
+        if !e.is_finite() {
+            worst = i;
+            break;
+        }
+        if e > worst_e {
+            worst_e = e;
+            worst = i;
+        }
+    }
+    let id = &built.ids[built.scene_of(worst)];
+    if !ek.is_finite() {
+        format!("diverged at step {n} (t = {time:.6e} s): non-finite state in block \"{id}\"")
+    } else {
+        format!(
+            "diverged at step {n} (t = {time:.6e} s): kinetic energy {ek:.4e} J exceeds twice what gravity and the initial state could supply ({budget:.4e} J); fastest-growing block \"{id}\""
+        )
+    }
+}
+
+fn finite_or_zero(v: [f64; 3], bad: &mut bool) -> [f64; 3] {
+    if v.iter().all(|x| x.is_finite()) {
+        v
+    } else {
+        *bad = true;
+        [0.0; 3]
+    }
+}
+
+/// Builds the result document of a finished run.
+pub fn result_document(
+    scene: &Scene,
+    run: Run,
+    bound: &crate::dynamics::TimeStepBound,
+    dt: f64,
+    mut warnings: Vec<String>,
+    setup_seconds: f64,
+    wall_seconds: f64,
+) -> ResultDoc {
+    let built = &run.built;
+    let m = &built.model;
+    let b = &m.blocks;
+    let mut blocks = Vec::with_capacity(built.ids.len());
+    for (s, id) in built.ids.iter().enumerate() {
+        let mi = built.model_index[s];
+        if built.fixed[s] {
+            blocks.push(BlockResult {
+                id: id.clone(),
+                fixed: true,
+                sliding: false,
+                first_sliding_step: None,
+                displacement: [0.0; 3],
+                rotation: [0.0; 3],
+                velocity: [0.0; 3],
+                angular_velocity: [0.0; 3],
+            });
+            continue;
+        }
+        let mut bad = false;
+        let disp = finite_or_zero(v3::sub(b.pos[mi], b.pos0[mi]), &mut bad);
+        let dq = v3::qmul(b.quat[mi], v3::q_conj(b.quat0[mi]));
+        let rotation = finite_or_zero(v3::q_to_rotation_vector(dq), &mut bad);
+        let velocity = finite_or_zero(b.vel[mi], &mut bad);
+        let angular_velocity = finite_or_zero(b.omega[mi], &mut bad);
+        if bad {
+            warnings.push(format!(
+                "block \"{id}\": its state became non-finite; its displacement, rotation and velocities are reported as zeros"
+            ));
+        }
+        blocks.push(BlockResult {
+            id: id.clone(),
+            fixed: false,
+            sliding: b.sliding[mi] && run.end.outcome != Outcome::Diverged,
+            first_sliding_step: run.first_sliding[s],
+            displacement: disp,
+            rotation,
+            velocity,
+            angular_velocity,
+        });
+    }
+    let mut joints = BTreeMap::new();
+    for (j, name) in built.joint_names.iter().enumerate() {
+        let spec = &scene.joints[name];
+        let law = &built.joint_laws[j];
+        joints.insert(
+            name.clone(),
+            JointReport {
+                kn: law.kn,
+                ks: law.ks,
+                pi1: law.pi1,
+                friction_deg: spec.friction_deg,
+                cohesion: spec.cohesion,
+                tensile_strength: spec.tensile_strength,
+                stiffness_form: crate::joint::stiffness_form(spec).to_string(),
+                contacts: built.joint_contacts[j],
+            },
+        );
+    }
+    let c = &scene.control;
+    let diagnostics = Diagnostics {
+        contacts: m.n_contacts(),
+        lumped_points: m.n_lps(),
+        blocks: built.ids.len(),
+        free_blocks: b.n_free,
+        left_out: built.plan.left_out(),
+        warnings,
+        settings: Settings {
+            solver_version: crate::SOLVER_VERSION.to_string(),
+            scene_hash: scene.canonical_hash(),
+            dt_automatic: c.dt.is_none(),
+            dt_factor: c.dt_factor,
+            lp_rule: serde_json::to_value(scene.contacts.lp_rule)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default(),
+            lp_refine: scene.contacts.lp_refine,
+            damping_mass: c.damping.mass,
+            damping_contact: c.damping.contact,
+            stop: serde_json::to_value(c.stop).unwrap_or_default(),
+            record_every: c.record_every,
+            rotation: c.rotation,
+            sliding_rule: SLIDING_RULE.to_string(),
+        },
+        omega_max: bound.omega_max,
+        peak_kinetic: run.peak_kinetic,
+        setup_seconds,
+        generated: None,
+    };
+    ResultDoc {
+        label: scene.label.clone(),
+        outcome: run.end.outcome,
+        stop_reason: run.end.stop_reason,
+        steps: run.end.steps,
+        time: run.end.steps as f64 * dt,
+        dt,
+        critical_dt: bound.critical_dt,
+        wall_seconds,
+        energy: run.energy,
+        blocks,
+        joints,
+        diagnostics,
+        fos: None,
+    }
+}

@@ -1,0 +1,219 @@
+//! The block pass: central differences (seed eq. 2, 3).
+//!
+//! Kick: v(n+½) = v(n−½) + F(n)·Δt/m and L(n+½) = L(n−½) + M(n)·Δt (angular momentum,
+//! world frame), centred when mass damping is on (see [`super::damping`]). The first kick is a
+//! half step, v(½) = v0 + a0·Δt/2, so that leapfrog is exact under a constant force.
+//! Drift: x(n+1) = x(n) + v(n+½)·Δt, and the orientation advanced by the exact flow of the
+//! free rigid rotor with angular momentum L(n+½) over Δt ([`free_rotor`]): gyroscopic terms
+//! are included exactly, |L| is kept exactly when no moment acts, and a symmetric top (two
+//! equal principal moments) precesses exactly.
+
+use super::damping::DampingMatrices;
+use super::model::{BlockState, Contacts};
+use super::par::SharedMut;
+use super::v3::*;
+use rayon::prelude::*;
+
+/// What the kick computes besides the velocity update.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct KickMode {
+    /// The first kick (a half step).
+    pub first: bool,
+    /// Save v⁻, L⁻ (check steps: the step may turn out to be the last).
+    pub save: bool,
+    /// Compute each block's kinetic energy at the step (v_n = (v⁻ + v⁺)/2).
+    pub energy: bool,
+    /// Gather the sliding flags from the contacts' slip bits.
+    pub track: bool,
+}
+
+/// Kick every free block (in parallel over the fixed `chunks` of block indices).
+pub(crate) fn kick<const ROT: bool, const MD: bool>(
+    b: &mut BlockState,
+    c: &Contacts,
+    damping: &[DampingMatrices],
+    gravity: [f64; 3],
+    dt: f64,
+    chunks: &[usize],
+    mode: KickMode,
+) {
+    let h = if mode.first { 0.5 * dt } else { dt };
+    let vel = SharedMut::new(&mut b.vel);
+    let ang = SharedMut::new(&mut b.ang_mom);
+    let vel_prev = SharedMut::new(&mut b.vel_prev);
+    let ang_prev = SharedMut::new(&mut b.ang_mom_prev);
+    let kin = SharedMut::new(&mut b.kinetic);
+    let sliding = SharedMut::new(&mut b.sliding);
+    let (mass, inv_mass, inv_inertia, rot, gather_start, gather) =
+        (&b.mass, &b.inv_mass, &b.inv_inertia, &b.rot, &b.gather_start, &b.gather);
+    (0..chunks.len() - 1).into_par_iter().for_each(|k| {
+        let (i0, i1) = (chunks[k], chunks[k + 1]);
+        // SAFETY: block chunks are disjoint index ranges.
+        let (vel, ang, vel_prev, ang_prev, kin, sliding) = unsafe {
+            (
+                vel.range(i0, i1),
+                ang.range(i0, i1),
+                vel_prev.range(i0, i1),
+                ang_prev.range(i0, i1),
+                kin.range(i0, i1),
+                sliding.range(i0, i1),
+            )
+        };
+        for i in i0..i1 {
+            let o = i - i0;
+            let m = mass[i];
+            let mut f = scale(gravity, m);
+            let mut mom = [0.0; 3];
+            let mut slide = false;
+            for &e in &gather[gather_start[i] as usize..gather_start[i + 1] as usize] {
+                let ci = (e >> 1) as usize;
+                if e & 1 == 1 {
+                    f = add(f, c.force[ci]);
+                    if ROT {
+                        mom = add(mom, c.moment_b[ci]);
+                    }
+                } else {
+                    f = sub(f, c.force[ci]);
+                    if ROT {
+                        mom = add(mom, c.moment_a[ci]);
+                    }
+                }
+                if mode.track {
+                    slide |= c.slipping[ci] != 0;
+                }
+            }
+            if mode.track {
+                sliding[o] = slide;
+            }
+            let v_old = vel[o];
+            let v_new = if MD {
+                let d = &damping[i];
+                let (a, bm) = if mode.first { (&d.at_half, &d.bt_half) } else { (&d.at, &d.bt) };
+                add(mat_vec(a, v_old), mat_vec(bm, f))
+            } else {
+                add(v_old, scale(f, h * inv_mass[i]))
+            };
+            vel[o] = v_new;
+            let mut l_old = [0.0; 3];
+            let mut l_new = [0.0; 3];
+            if ROT {
+                l_old = ang[o];
+                l_new = if MD {
+                    let d = &damping[i];
+                    let (a, bm) = if mode.first { (&d.ar_half, &d.br_half) } else { (&d.ar, &d.br) };
+                    add(mat_vec(a, l_old), mat_vec(bm, mom))
+                } else {
+                    add(l_old, scale(mom, h))
+                };
+                ang[o] = l_new;
+            }
+            if mode.save {
+                vel_prev[o] = v_old;
+                if ROT {
+                    ang_prev[o] = l_old;
+                }
+            }
+            if mode.energy {
+                let (vn, ln) = if mode.first {
+                    (v_old, l_old)
+                } else {
+                    (scale(add(v_old, v_new), 0.5), scale(add(l_old, l_new), 0.5))
+                };
+                let mut e = 0.5 * m * dot(vn, vn);
+                if ROT {
+                    let w = world_omega(&rot[i], inv_inertia[i], ln);
+                    e += 0.5 * dot(ln, w);
+                }
+                kin[o] = e;
+            }
+        }
+    });
+}
+
+/// ω = R·I⁻¹·Rᵀ·L for principal inverse moments `inv_i`.
+#[inline(always)]
+pub(crate) fn world_omega(r: &[f64; 9], inv_i: [f64; 3], l: [f64; 3]) -> [f64; 3] {
+    let lb = mat_t_vec(r, l);
+    mat_vec(r, [lb[0] * inv_i[0], lb[1] * inv_i[1], lb[2] * inv_i[2]])
+}
+
+/// Drift every free block by Δt with its half-step velocities.
+pub(crate) fn drift<const ROT: bool>(b: &mut BlockState, dt: f64, chunks: &[usize]) {
+    let pos = SharedMut::new(&mut b.pos);
+    let quat = SharedMut::new(&mut b.quat);
+    let rot = SharedMut::new(&mut b.rot);
+    let omega = SharedMut::new(&mut b.omega);
+    let (vel, ang, inv_inertia, rotor_ref) = (&b.vel, &b.ang_mom, &b.inv_inertia, &b.rotor_ref);
+    (0..chunks.len() - 1).into_par_iter().for_each(|k| {
+        let (i0, i1) = (chunks[k], chunks[k + 1]);
+        // SAFETY: block chunks are disjoint index ranges.
+        let (pos, quat, rot, omega) =
+            unsafe { (pos.range(i0, i1), quat.range(i0, i1), rot.range(i0, i1), omega.range(i0, i1)) };
+        for i in i0..i1 {
+            let o = i - i0;
+            pos[o] = add(pos[o], scale(vel[i], dt));
+            if ROT {
+                let q = free_rotor(quat[o], ang[i], inv_inertia[i], rotor_ref[i] as usize, dt);
+                quat[o] = q;
+                rot[o] = q_to_mat(q);
+                omega[o] = world_omega(&rot[o], inv_inertia[i], ang[i]);
+            }
+        }
+    });
+}
+
+/// Ends a run on the step just kicked: velocities at the step itself, v_n = (v⁻ + v⁺)/2,
+/// L_n likewise, ω_n from L_n (requires that the kick saved v⁻ and L⁻).
+pub(crate) fn synchronise(b: &mut BlockState, rotation: bool) {
+    for i in 0..b.n_free {
+        b.vel[i] = scale(add(b.vel[i], b.vel_prev[i]), 0.5);
+        if rotation {
+            b.ang_mom[i] = scale(add(b.ang_mom[i], b.ang_mom_prev[i]), 0.5);
+            b.omega[i] = world_omega(&b.rot[i], b.inv_inertia[i], b.ang_mom[i]);
+        }
+    }
+}
+
+/// Advances orientation `q` (principal frame → world) by the free-rotor flow with constant
+/// world angular momentum `l` over `h`, for principal inverse moments `inv_i`; `reference`
+/// is the axis of the middle moment.
+///
+/// The kinetic energy splits as |L|²/(2·I_ref) + Σ_{j≠ref} ½·(1/I_j − 1/I_ref)·Lb_j². The first
+/// term's flow (rotation about the fixed L at rate |L|/I_ref) commutes with the others and is
+/// applied exactly; the two body-axis rotations are composed symmetrically (Strang), which is
+/// exact when the body is a symmetric top and second order otherwise, with |L| kept exactly.
+pub fn free_rotor(q: [f64; 4], l: [f64; 3], inv_i: [f64; 3], reference: usize, h: f64) -> [f64; 4] {
+    let l2 = dot(l, l);
+    if l2 == 0.0 {
+        return q;
+    }
+    let j = (reference + 1) % 3;
+    let k = (reference + 2) % 3;
+    let kj = inv_i[j] - inv_i[reference];
+    let kk = inv_i[k] - inv_i[reference];
+    let mut q = q;
+    let mut lb = rotate(q_conj(q), l);
+    let body_turn = |axis: usize, coeff: f64, step: f64, q: &mut [f64; 4], lb: &mut [f64; 3]| {
+        if coeff == 0.0 {
+            return;
+        }
+        let theta = step * coeff * lb[axis];
+        let mut e = [0.0; 3];
+        e[axis] = 1.0;
+        *q = qmul(*q, q_axis_angle(e, theta));
+        *lb = rotate(q_axis_angle(e, -theta), *lb);
+    };
+    body_turn(j, kj, 0.5 * h, &mut q, &mut lb);
+    body_turn(k, kk, h, &mut q, &mut lb);
+    body_turn(j, kj, 0.5 * h, &mut q, &mut lb);
+    let lm = l2.sqrt();
+    let axis = scale(l, 1.0 / lm);
+    q = qmul(q_axis_angle(axis, h * lm * inv_i[reference]), q);
+    q_normalize(q)
+}
+
+/// Rotates v by the unit quaternion q.
+#[inline(always)]
+fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    mat_vec(&q_to_mat(q), v)
+}

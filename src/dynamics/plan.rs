@@ -1,0 +1,48 @@
+//! The step plan: which terms of the step loop a scene needs, chosen once before the loop.
+//! Each flag selects a monomorphised variant of the kernels (const generics), so nothing is
+//! tested per lumped point per step.
+
+/// What enters the hot loop for this scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepPlan {
+    /// Integrate rotation (else orientation stays fixed: `control.rotation: false`).
+    pub rotation: bool,
+    /// Track peak cohesion / tensile strength per LP (some joint has c > 0 or t > 0).
+    pub cohesion: bool,
+    /// Contact (stiffness-proportional) damping on LP relative velocities.
+    pub contact_damping: bool,
+    /// Mass-proportional damping in the block update.
+    pub mass_damping: bool,
+    /// Sliding flags are needed (always true unless the plan is forced for benchmarks);
+    /// even then they are evaluated on record steps only.
+    pub sliding_flags: bool,
+}
+
+impl StepPlan {
+    /// Every term on: used by `slopedem bench grid --full-plan` to measure what the plan saves.
+    pub fn full() -> Self {
+        StepPlan { rotation: true, cohesion: true, contact_damping: true, mass_damping: true, sliding_flags: true }
+    }
+
+    /// Human-readable list of what this plan leaves out (`diagnostics.left_out`).
+    pub fn left_out(&self) -> Vec<String> {
+        let mut v = vec![
+            "fixed blocks are not integrated".to_string(),
+            "contacts between two fixed blocks are not built".to_string(),
+            "energy, divergence checks and sliding flags run on record/check steps only".to_string(),
+        ];
+        if !self.rotation {
+            v.push("rotation (control.rotation is false)".into());
+        }
+        if !self.cohesion {
+            v.push("cohesion and tensile strength (no joint has any)".into());
+        }
+        if !self.contact_damping {
+            v.push("contact damping (control.damping.contact is 0)".into());
+        }
+        if !self.mass_damping {
+            v.push("mass damping (control.damping.mass is 0)".into());
+        }
+        v
+    }
+}

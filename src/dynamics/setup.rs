@@ -1,0 +1,413 @@
+//! Set-up: from a validated scene to the [`Model`] the step loop runs on. Geometry and mass
+//! properties, contact detection, lumped points, joint laws, the block order (free first),
+//! the contact order, the gather lists and the per-block damping matrices are all built here,
+//! once.
+
+use super::damping::DampingMatrices;
+use super::model::{BlockState, Contacts, LumpedPoints, Model};
+use super::plan::StepPlan;
+use super::v3;
+use crate::contact::{find_contacts, lumped::lumped_points};
+use crate::geometry::ConvexPolyhedron;
+use crate::joint::JointLaw;
+use crate::scene::{block_polyhedron, BlockSpec, PairSpec, Scene, SceneError};
+use nalgebra::{Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// A built model and what the driver needs to report on it.
+#[derive(Debug, Clone)]
+pub struct Built {
+    /// The model, free blocks first.
+    pub model: Model,
+    /// The step plan this scene needs.
+    pub plan: StepPlan,
+    /// Block ids in scene order.
+    pub ids: Vec<String>,
+    /// Whether each block (scene order) is fixed.
+    pub fixed: Vec<bool>,
+    /// Model index of each block in scene order.
+    pub model_index: Vec<usize>,
+    /// Joint names in the order `Contacts::joint` indexes them.
+    pub joint_names: Vec<String>,
+    /// Contact faces per joint.
+    pub joint_contacts: Vec<usize>,
+    /// Resolved laws per joint (for the wave form: at the density of its first contact).
+    pub joint_laws: Vec<JointLaw>,
+    /// Elastic energy stored in initial overlaps, J.
+    pub initial_elastic_energy: f64,
+    /// A length scale of the blocks (cube root of the mean free-block volume), m.
+    pub length_scale: f64,
+    /// Warnings found during set-up.
+    pub warnings: Vec<String>,
+    /// The explicit block list used (after expanding a slope form).
+    pub block_specs: Vec<BlockSpec>,
+    /// Scene index of each model index (the inverse of `model_index`).
+    pub order: Vec<usize>,
+    /// World inertia tensors of the free blocks at set-up (model order), kg·m².
+    pub inertia_world: Vec<Matrix3<f64>>,
+}
+
+/// Builds the model of a validated scene (blocks given explicitly).
+pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
+    let (specs, pairs) = match (&scene.blocks, &scene.slope) {
+        (Some(b), _) => (b.clone(), scene.contacts.pairs.clone()),
+        (None, Some(_)) => {
+            return Err(SceneError::invalid("slope", "the slope form is not available in this build"));
+        }
+        (None, None) => return Err(SceneError::invalid("blocks", "missing")),
+    };
+    build_from_blocks(scene, specs, pairs, mass_damping_dt)
+}
+
+/// Builds the model from an explicit block list (the scene's, or one generated from a slope).
+/// `mass_damping_dt`: the time step, when known, for the mass-damping matrices (they are
+/// rebuilt by [`Built::set_time_step`] otherwise).
+pub fn build_from_blocks(
+    scene: &Scene,
+    specs: Vec<BlockSpec>,
+    pairs: Vec<PairSpec>,
+    mass_damping_dt: Option<f64>,
+) -> Result<Built, SceneError> {
+    let n = specs.len();
+    let polys: Vec<ConvexPolyhedron> = specs
+        .par_iter()
+        .enumerate()
+        .map(|(i, b)| block_polyhedron(&format!("blocks[{i}]"), b))
+        .collect::<Result<_, _>>()?;
+    let fixed: Vec<bool> = specs.iter().map(|b| b.fixed).collect();
+    let density: Vec<f64> = specs.iter().map(|b| scene.materials[&b.material].density).collect();
+    let props: Vec<_> = polys.par_iter().map(|p| p.mass_properties()).collect();
+
+    // Model order: free blocks first, each group in scene order.
+    let mut order: Vec<usize> = (0..n).filter(|&i| !fixed[i]).collect();
+    let n_free = order.len();
+    order.extend((0..n).filter(|&i| fixed[i]));
+    let mut model_index = vec![0usize; n];
+    for (m, &s) in order.iter().enumerate() {
+        model_index[s] = m;
+    }
+
+    let mut warnings = Vec::new();
+    let mut blocks = BlockState { n_free, ..Default::default() };
+    let mut inertia_world = Vec::with_capacity(n_free);
+    for &s in &order {
+        let p = &props[s];
+        let rho = density[s];
+        let m = rho * p.volume;
+        let c = p.centroid;
+        blocks.mass.push(m);
+        blocks.inv_mass.push(1.0 / m);
+        blocks.pos.push([c.x, c.y, c.z]);
+        blocks.pos0.push([c.x, c.y, c.z]);
+        if fixed[s] {
+            blocks.quat.push([1.0, 0.0, 0.0, 0.0]);
+            blocks.quat0.push([1.0, 0.0, 0.0, 0.0]);
+            blocks.rot.push(v3::q_to_mat([1.0, 0.0, 0.0, 0.0]));
+            blocks.vel.push([0.0; 3]);
+            blocks.omega.push([0.0; 3]);
+            continue;
+        }
+        let iw: Matrix3<f64> = p.inertia * rho;
+        let (moments, q) = principal_frame(&iw);
+        blocks.inertia.push(moments);
+        blocks.inv_inertia.push([1.0 / moments[0], 1.0 / moments[1], 1.0 / moments[2]]);
+        blocks.rotor_ref.push(middle_axis(moments));
+        blocks.quat.push(q);
+        blocks.quat0.push(q);
+        blocks.rot.push(v3::q_to_mat(q));
+        let v0 = specs[s].velocity.unwrap_or([0.0; 3]);
+        let w0 = specs[s].angular_velocity.unwrap_or([0.0; 3]);
+        blocks.vel.push(v0);
+        blocks.omega.push(w0);
+        let l0 = iw * Vector3::from(w0);
+        blocks.ang_mom.push([l0.x, l0.y, l0.z]);
+        inertia_world.push(iw);
+    }
+    blocks.vel_prev = vec![[0.0; 3]; n_free];
+    blocks.ang_mom_prev = vec![[0.0; 3]; n_free];
+    blocks.kinetic = vec![0.0; n_free];
+    blocks.sliding = vec![false; n_free];
+
+    // Joints, by name, in a fixed order.
+    let joint_names: Vec<String> = scene.joints.keys().cloned().collect();
+    let joint_of: HashMap<&str, u32> =
+        joint_names.iter().enumerate().map(|(i, s)| (s.as_str(), i as u32)).collect();
+    let default_joint = joint_of[scene.contacts.joint.as_str()];
+    let id_index: HashMap<&str, usize> = specs.iter().enumerate().map(|(i, b)| (b.id.as_str(), i)).collect();
+    let mut pair_joint: HashMap<(usize, usize), u32> = HashMap::new();
+    for (k, p) in pairs.iter().enumerate() {
+        let (Some(&a), Some(&b)) = (id_index.get(p.a.as_str()), id_index.get(p.b.as_str())) else {
+            return Err(SceneError::invalid(format!("contacts.pairs[{k}]"), "names a block that does not exist"));
+        };
+        pair_joint.insert((a.min(b), a.max(b)), joint_of[p.joint.as_str()]);
+    }
+
+    // Contact faces (scene indices), then LPs.
+    let faces = find_contacts(&polys, &fixed, scene.contacts.tolerance, scene.contacts.max_gap);
+    let rule = scene.contacts.lp_rule;
+    let refine = scene.contacts.lp_refine;
+    let lp_geom: Vec<_> = faces.par_iter().map(|f| lumped_points(&f.polygon, rule, refine)).collect();
+
+    support_warnings(&faces, &lp_geom, &props, &fixed, &specs, scene, &mut warnings);
+
+    // Contact order for locality: by the smaller model index of the two blocks, then the other.
+    let mut corder: Vec<usize> = (0..faces.len()).collect();
+    corder.sort_by_key(|&k| {
+        let (ma, mb) = (model_index[faces[k].a], model_index[faces[k].b]);
+        (ma.min(mb), ma.max(mb), k)
+    });
+
+    let zc = scene.control.damping.contact;
+    let mut contacts = Contacts::default();
+    let mut lps = LumpedPoints::default();
+    let mut joint_contacts = vec![0usize; joint_names.len()];
+    let mut joint_laws: Vec<Option<JointLaw>> = vec![None; joint_names.len()];
+    let mut elastic0 = 0.0;
+    let mut any_strength = false;
+    contacts.lp_start.push(0);
+    for &k in &corder {
+        let f = &faces[k];
+        let (sa, sb) = (f.a, f.b);
+        let (ma, mb) = (model_index[sa], model_index[sb]);
+        let j = *pair_joint.get(&(sa.min(sb), sa.max(sb))).unwrap_or(&default_joint);
+        let spec = &scene.joints[&joint_names[j as usize]];
+        let law = JointLaw::resolve(spec, 0.5 * (density[sa] + density[sb]));
+        if joint_laws[j as usize].is_none() {
+            joint_laws[j as usize] = Some(law);
+        }
+        joint_contacts[j as usize] += 1;
+        any_strength |= law.cohesion > 0.0 || law.tensile_strength > 0.0;
+        let ra_t = transpose(&blocks.rot[ma]);
+        let rb_t = transpose(&blocks.rot[mb]);
+        let n = [f.normal.x, f.normal.y, f.normal.z];
+        contacts.a.push(ma as u32);
+        contacts.b.push(mb as u32);
+        contacts.normal.push(v3::mat_vec(&ra_t, n));
+        contacts.tan_phi.push(law.tan_phi);
+        contacts.loaded_gap.push(1e-9 * f.area.sqrt());
+        contacts.joint.push(j);
+        let m_eff = match (ma < n_free, mb < n_free) {
+            (true, true) => {
+                let (m1, m2) = (blocks.mass[ma], blocks.mass[mb]);
+                m1 * m2 / (m1 + m2)
+            }
+            (true, false) => blocks.mass[ma],
+            (false, true) => blocks.mass[mb],
+            (false, false) => unreachable!("fixed-fixed contacts are never built"),
+        };
+        for g in &lp_geom[k] {
+            let p = [g.position.x, g.position.y, g.position.z];
+            let pb = v3::add(p, v3::scale(n, f.gap));
+            lps.ra.push(v3::mat_vec(&ra_t, v3::sub(p, blocks.pos[ma])));
+            lps.rb.push(v3::mat_vec(&rb_t, v3::sub(pb, blocks.pos[mb])));
+            let (kn, ks) = (law.kn * g.area, law.ks * g.area);
+            lps.kn.push(kn);
+            lps.ks.push(ks);
+            lps.cohesion.push(law.cohesion * g.area);
+            lps.tension.push(law.tensile_strength * g.area);
+            if zc > 0.0 {
+                lps.cn.push(2.0 * zc * (m_eff * kn).sqrt());
+                lps.cs.push(2.0 * zc * (m_eff * ks).sqrt());
+            }
+            lps.shear.push([0.0; 3]);
+            lps.area.push(g.area);
+            if f.gap < 0.0 {
+                elastic0 += 0.5 * kn * f.gap * f.gap;
+            }
+        }
+        contacts.lp_start.push(lps.kn.len() as u32);
+    }
+    let nc = contacts.a.len();
+    contacts.force = vec![[0.0; 3]; nc];
+    contacts.moment_a = vec![[0.0; 3]; nc];
+    contacts.moment_b = vec![[0.0; 3]; nc];
+    contacts.slipping = vec![0; nc];
+    if !any_strength {
+        lps.cohesion.clear();
+        lps.tension.clear();
+    }
+
+    // Gather lists: each free block's contacts in contact order.
+    let mut counts = vec![0u32; n_free + 1];
+    for c in 0..nc {
+        for s in [contacts.a[c] as usize, contacts.b[c] as usize] {
+            if s < n_free {
+                counts[s + 1] += 1;
+            }
+        }
+    }
+    for i in 0..n_free {
+        counts[i + 1] += counts[i];
+    }
+    let mut fill = counts.clone();
+    let mut gather = vec![0u32; counts[n_free] as usize];
+    for c in 0..nc {
+        for (side, s) in [(0u32, contacts.a[c] as usize), (1u32, contacts.b[c] as usize)] {
+            if s < n_free {
+                gather[fill[s] as usize] = 2 * c as u32 + side;
+                fill[s] += 1;
+            }
+        }
+    }
+    blocks.gather_start = counts;
+    blocks.gather = gather;
+
+    let free_vol: f64 = order[..n_free].iter().map(|&s| props[s].volume).sum();
+    let length_scale = if n_free > 0 { (free_vol / n_free as f64).cbrt() } else { 1.0 };
+
+    for (j, name) in joint_names.iter().enumerate() {
+        if joint_contacts[j] == 0 && (name != &scene.contacts.joint || nc > 0) && scene.joints.len() > 1 {
+            // A named joint nobody uses is worth a word; the default with no contacts is
+            // covered by the no-contact warning below.
+            warnings.push(format!("joint \"{name}\" is used by no contact face"));
+        }
+    }
+    if nc == 0 {
+        warnings.push("no contact faces were found: every free block moves freely".into());
+    }
+
+    let plan = StepPlan {
+        rotation: scene.control.rotation,
+        cohesion: any_strength,
+        contact_damping: zc > 0.0,
+        mass_damping: scene.control.damping.mass > 0.0,
+        sliding_flags: true,
+    };
+    let joint_laws = joint_laws
+        .into_iter()
+        .enumerate()
+        .map(|(j, l)| l.unwrap_or_else(|| JointLaw::resolve(&scene.joints[&joint_names[j]], density[0])))
+        .collect();
+    let mut built = Built {
+        model: Model { blocks, contacts, lps, gravity: scene.gravity, mass_damping: Vec::new() },
+        plan,
+        ids: specs.iter().map(|b| b.id.clone()).collect(),
+        fixed,
+        model_index,
+        joint_names,
+        joint_contacts,
+        joint_laws,
+        initial_elastic_energy: elastic0,
+        length_scale,
+        warnings,
+        block_specs: specs,
+        inertia_world,
+        order,
+    };
+    if let Some(dt) = mass_damping_dt {
+        built.set_time_step(scene.control.damping.mass, dt);
+    }
+    Ok(built)
+}
+
+impl Built {
+    /// Scene index of model block `m`.
+    pub fn scene_of(&self, m: usize) -> usize {
+        self.order[m]
+    }
+
+    /// Builds the mass-damping matrices for damping ratio `zeta` and step `dt` (no-op when
+    /// `zeta` is 0).
+    pub fn set_time_step(&mut self, zeta: f64, dt: f64) {
+        if zeta <= 0.0 {
+            self.model.mass_damping.clear();
+            return;
+        }
+        let m = &self.model;
+        let n_free = m.blocks.n_free;
+        let mut kt = vec![Matrix3::<f64>::zeros(); n_free];
+        let mut kr = vec![Matrix3::<f64>::zeros(); n_free];
+        let c = &m.contacts;
+        for ci in 0..c.a.len() {
+            let (ia, ib) = (c.a[ci] as usize, c.b[ci] as usize);
+            let n = Vector3::from(v3::mat_vec(&m.blocks.rot[ia], c.normal[ci]));
+            let nn = n * n.transpose();
+            for l in c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize {
+                let k = nn * m.lps.kn[l] + (Matrix3::identity() - nn) * m.lps.ks[l];
+                for (s, r) in [(ia, &m.lps.ra[l]), (ib, &m.lps.rb[l])] {
+                    if s < n_free {
+                        let arm = Vector3::from(v3::mat_vec(&m.blocks.rot[s], *r));
+                        let x = arm.cross_matrix();
+                        kt[s] += k;
+                        kr[s] += x.transpose() * k * x;
+                    }
+                }
+            }
+        }
+        let mats = (0..n_free)
+            .map(|s| DampingMatrices::new(m.blocks.mass[s], &self.inertia_world[s], &kt[s], &kr[s], zeta, dt))
+            .collect();
+        self.model.mass_damping = mats;
+    }
+}
+
+/// Warns where a free block resting on a single face would stand on moments but its lumped
+/// points put its weight outside their support (see [`crate::contact::support`]).
+fn support_warnings(
+    faces: &[crate::contact::ContactFace],
+    lp_geom: &[Vec<crate::contact::lumped::LumpedPointGeom>],
+    props: &[crate::geometry::MassProperties],
+    fixed: &[bool],
+    specs: &[BlockSpec],
+    scene: &Scene,
+    warnings: &mut Vec<String>,
+) {
+    use crate::contact::support::{classify, Support};
+    let g = Vector3::from(scene.gravity);
+    let gl = g.norm();
+    if gl == 0.0 {
+        return;
+    }
+    let mut supports: Vec<Vec<usize>> = vec![Vec::new(); specs.len()];
+    for (k, f) in faces.iter().enumerate() {
+        for (s, sign) in [(f.b, 1.0), (f.a, -1.0)] {
+            if !fixed[s] && (f.normal * sign).dot(&g) < -0.1 * gl {
+                supports[s].push(k);
+            }
+        }
+    }
+    for (s, list) in supports.iter().enumerate() {
+        if list.len() != 1 {
+            continue;
+        }
+        let f = &faces[list[0]];
+        let other = if f.a == s { f.b } else { f.a };
+        let verdict = classify(&f.polygon, f.normal, &lp_geom[list[0]], scene.contacts.lp_rule, props[s].centroid, g);
+        if let Some(Support::OnlyInsideFace(fix)) = verdict {
+            let cure = match fix {
+                Some(r) => format!("contacts.lp_refine >= {r} resolves it"),
+                None => "no lp_refine up to 5 resolves it".to_string(),
+            };
+            warnings.push(format!(
+                "block \"{}\": its weight acts inside its contact face with \"{}\" but outside the support of the face's lumped points, so the LP model topples where the exact block would stand on moments; {cure}",
+                specs[s].id, specs[other].id
+            ));
+        }
+    }
+}
+
+fn transpose(m: &[f64; 9]) -> [f64; 9] {
+    [m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]
+}
+
+/// Principal moments and the orientation quaternion (principal frame → world) of a world
+/// inertia tensor; the frame is right-handed.
+fn principal_frame(iw: &Matrix3<f64>) -> ([f64; 3], [f64; 4]) {
+    let e = SymmetricEigen::new((iw + iw.transpose()) * 0.5);
+    let mut v = e.eigenvectors;
+    if v.determinant() < 0.0 {
+        v.column_mut(2).neg_mut();
+    }
+    let rot = Rotation3::from_matrix_unchecked(v);
+    let q = UnitQuaternion::from_rotation_matrix(&rot);
+    let qq = q.quaternion();
+    ([e.eigenvalues[0], e.eigenvalues[1], e.eigenvalues[2]], [qq.w, qq.i, qq.j, qq.k])
+}
+
+/// Index of the middle of three principal moments.
+fn middle_axis(m: [f64; 3]) -> u8 {
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| m[a].total_cmp(&m[b]));
+    idx[1] as u8
+}

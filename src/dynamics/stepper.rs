@@ -1,0 +1,101 @@
+//! One step of the loop, with the [`StepPlan`]'s choices resolved to monomorphised kernels.
+
+use super::integrate::{self, KickMode};
+use super::kernel::contact_pass;
+use super::model::Model;
+use super::par::chunk_bounds;
+use super::plan::StepPlan;
+
+/// Contacts per parallel task (fixed, so results never depend on the thread count).
+const CONTACT_CHUNK: usize = 512;
+/// Free blocks per parallel task.
+const BLOCK_CHUNK: usize = 1024;
+
+/// What a step must compute besides the motion itself.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepMode {
+    /// Save the pre-kick velocities (the step may be the last).
+    pub save: bool,
+    /// Per-block kinetic energy at the step.
+    pub energy: bool,
+    /// Slip bookkeeping and sliding flags.
+    pub track: bool,
+}
+
+/// Runs steps of a model with a fixed plan and time step.
+#[derive(Debug, Clone)]
+pub struct Stepper {
+    /// Time step, s.
+    pub dt: f64,
+    /// The plan.
+    pub plan: StepPlan,
+    contact_chunks: Vec<usize>,
+    block_chunks: Vec<usize>,
+}
+
+impl Stepper {
+    /// Prepares the fixed parallel chunks of `model`.
+    pub fn new(model: &Model, plan: StepPlan, dt: f64) -> Self {
+        Stepper {
+            dt,
+            plan,
+            contact_chunks: chunk_bounds(model.n_contacts(), CONTACT_CHUNK),
+            block_chunks: chunk_bounds(model.blocks.n_free, BLOCK_CHUNK),
+        }
+    }
+
+    /// Forces at the current positions, then the kick of every free block. `first` marks the
+    /// opening half-step kick (no shear increment yet: nothing has moved).
+    pub fn forces_and_kick(&self, m: &mut Model, first: bool, mode: StepMode) {
+        let dt_shear = if first { 0.0 } else { self.dt };
+        let p = self.plan;
+        let track = mode.track && p.sliding_flags;
+        macro_rules! pass {
+            ($r:literal, $c:literal, $d:literal, $t:literal) => {
+                contact_pass::<$r, $c, $d, $t>(&m.blocks, &mut m.contacts, &mut m.lps, &self.contact_chunks, dt_shear)
+            };
+        }
+        match (p.rotation, p.cohesion, p.contact_damping, track) {
+            (false, false, false, false) => pass!(false, false, false, false),
+            (false, false, false, true) => pass!(false, false, false, true),
+            (false, false, true, false) => pass!(false, false, true, false),
+            (false, false, true, true) => pass!(false, false, true, true),
+            (false, true, false, false) => pass!(false, true, false, false),
+            (false, true, false, true) => pass!(false, true, false, true),
+            (false, true, true, false) => pass!(false, true, true, false),
+            (false, true, true, true) => pass!(false, true, true, true),
+            (true, false, false, false) => pass!(true, false, false, false),
+            (true, false, false, true) => pass!(true, false, false, true),
+            (true, false, true, false) => pass!(true, false, true, false),
+            (true, false, true, true) => pass!(true, false, true, true),
+            (true, true, false, false) => pass!(true, true, false, false),
+            (true, true, false, true) => pass!(true, true, false, true),
+            (true, true, true, false) => pass!(true, true, true, false),
+            (true, true, true, true) => pass!(true, true, true, true),
+        }
+        let km = KickMode { first, save: mode.save, energy: mode.energy, track };
+        let md = p.mass_damping && !m.mass_damping.is_empty();
+        let (b, c, d, g) = (&mut m.blocks, &m.contacts, &m.mass_damping, m.gravity);
+        match (p.rotation, md) {
+            (false, false) => integrate::kick::<false, false>(b, c, d, g, self.dt, &self.block_chunks, km),
+            (false, true) => integrate::kick::<false, true>(b, c, d, g, self.dt, &self.block_chunks, km),
+            (true, false) => integrate::kick::<true, false>(b, c, d, g, self.dt, &self.block_chunks, km),
+            (true, true) => integrate::kick::<true, true>(b, c, d, g, self.dt, &self.block_chunks, km),
+        }
+    }
+
+    /// Moves every free block over one step with its new half-step velocities.
+    pub fn drift(&self, m: &mut Model) {
+        if self.plan.rotation {
+            integrate::drift::<true>(&mut m.blocks, self.dt, &self.block_chunks)
+        } else {
+            integrate::drift::<false>(&mut m.blocks, self.dt, &self.block_chunks)
+        }
+    }
+
+    /// Ends the run on the step just kicked (which must have had `save`): velocities at the
+    /// step itself.
+    pub fn synchronise(&self, m: &mut Model) {
+        integrate::synchronise(&mut m.blocks, self.plan.rotation)
+    }
+}
