@@ -2,7 +2,7 @@
 //! criteria (seed eq. 24, 25) and divergence checks, and the result document.
 
 use super::{Control, Observer, Progress, RunError, RunOptions};
-use crate::dynamics::{frequency_bound, v3, Built, Model, StepMode, Stepper};
+use crate::dynamics::{frequency_bound, v3, Built, Model, StepMode, Stepper, TimeStepBound};
 use crate::result::{BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings};
 use crate::scene::{Scene, StopMode};
 use std::collections::BTreeMap;
@@ -42,15 +42,27 @@ pub struct Run {
     pub peak_kinetic: f64,
 }
 
-/// Chooses dt, runs the loop, builds the result.
-pub fn run_dynamic(scene: &Scene, options: &RunOptions, observer: &mut dyn Observer) -> Result<ResultDoc, RunError> {
+/// A scene set up for its step loop: the model, its time step and what was found on the way.
+pub struct Prepared {
+    /// The model and its bookkeeping.
+    pub built: Built,
+    /// The frequency bound.
+    pub bound: TimeStepBound,
+    /// The time step, s.
+    pub dt: f64,
+    /// Set-up warnings (including the time-step ones).
+    pub warnings: Vec<String>,
+    /// Set-up wall time, s.
+    pub setup_seconds: f64,
+}
+
+/// Builds the model of `scene` and chooses its time step (contract "Control").
+pub fn prepare(scene: &Scene) -> Result<Prepared, RunError> {
     let t0 = Instant::now();
     let mut built = crate::dynamics::build_model(scene, None)?;
-    let setup_seconds = t0.elapsed().as_secs_f64();
     let mut warnings = std::mem::take(&mut built.warnings);
     let bound = frequency_bound(&built.model, built.plan.rotation);
     let c = &scene.control;
-
     // Spin of free blocks counts as a frequency for accuracy (not stability).
     let spin = (0..built.model.blocks.n_free)
         .map(|i| v3::dot(built.model.blocks.omega[i], built.model.blocks.omega[i]).sqrt())
@@ -84,10 +96,16 @@ pub fn run_dynamic(scene: &Scene, options: &RunOptions, observer: &mut dyn Obser
         }
     };
     built.set_time_step(c.damping.mass, dt);
+    Ok(Prepared { built, bound, dt, warnings, setup_seconds: t0.elapsed().as_secs_f64() })
+}
 
-    let run = step_loop(scene, built, dt, options, observer, 0, t0)?;
+/// Runs a dynamic analysis: set-up, the step loop, the result document.
+pub fn run_dynamic(scene: &Scene, options: &RunOptions, observer: &mut dyn Observer) -> Result<ResultDoc, RunError> {
+    let t0 = Instant::now();
+    let p = prepare(scene)?;
+    let run = step_loop(scene, p.built, p.dt, options, observer, 0, t0)?;
     let wall_seconds = t0.elapsed().as_secs_f64();
-    Ok(result_document(scene, run, &bound, dt, warnings, setup_seconds, wall_seconds))
+    Ok(result_document(scene, run, &p.bound, p.dt, p.warnings, p.setup_seconds, wall_seconds))
 }
 
 /// The step loop proper. `trial` tags observer calls (0 for a dynamic run).
@@ -304,7 +322,7 @@ fn finite_or_zero(v: [f64; 3], bad: &mut bool) -> [f64; 3] {
 pub fn result_document(
     scene: &Scene,
     run: Run,
-    bound: &crate::dynamics::TimeStepBound,
+    bound: &TimeStepBound,
     dt: f64,
     mut warnings: Vec<String>,
     setup_seconds: f64,

@@ -1,5 +1,7 @@
 //! `slopedem bench ...` subcommands: machine-readable JSON lines, with the core count.
 
+pub mod grid;
+
 /// `slopedem bench` arguments.
 #[derive(Debug, Clone, clap::Args)]
 pub struct BenchArgs {
@@ -39,6 +41,20 @@ pub struct GridArgs {
 
 /// Runs a benchmark subcommand.
 pub fn main(args: BenchArgs) -> anyhow::Result<()> {
-    let _ = args;
-    anyhow::bail!("not built yet")
+    match &args.which {
+        BenchCommand::Grid(g) => grid::bench_grid(g),
+    }
+}
+
+/// Peak resident set size of this process (VmHWM), bytes; 0 where /proc is unavailable.
+pub fn peak_rss_bytes() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|k| k.parse::<u64>().ok()))
+        })
+        .map(|kb| kb * 1024)
+        .unwrap_or(0)
 }

@@ -119,8 +119,19 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
                 shear[j] = fs;
                 let mut f = add(scale(n, fn_el), fs);
                 if CD {
+                    // Dashpots act within the strength: the normal total never pulls beyond
+                    // the remaining tensile strength, and a slipping LP carries exactly its
+                    // Mohr–Coulomb limit (no viscous shear on top), so sliding is frictional.
                     let fn_d = (fn_el - cn[l] * vn).max(-if COH { tension[j] } else { 0.0 });
-                    f = add(scale(n, fn_d), sub(fs, scale(vt, cs[l])));
+                    let mut fs_d = fs;
+                    if !slip {
+                        fs_d = sub(fs, scale(vt, cs[l]));
+                        let d2 = dot(fs_d, fs_d);
+                        if d2 > limit * limit {
+                            fs_d = scale(fs_d, limit / d2.sqrt());
+                        }
+                    }
+                    f = add(scale(n, fn_d), fs_d);
                 }
                 if TRACK {
                     let loaded = delta.abs() > loaded_gap[ci];

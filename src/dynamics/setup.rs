@@ -307,6 +307,25 @@ impl Built {
         self.order[m]
     }
 
+    /// Forces every optional term of the step plan on, with zero coefficients where the scene
+    /// has none (benchmarks: measures what the plan saves; results stay the same).
+    pub fn force_full_plan(&mut self, dt: f64) {
+        let n = self.model.n_lps();
+        let lps = &mut self.model.lps;
+        if lps.cohesion.is_empty() {
+            lps.cohesion = vec![0.0; n];
+            lps.tension = vec![0.0; n];
+        }
+        if lps.cn.is_empty() {
+            lps.cn = vec![0.0; n];
+            lps.cs = vec![0.0; n];
+        }
+        if self.model.mass_damping.is_empty() {
+            self.build_damping(0.0, dt);
+        }
+        self.plan = StepPlan::full();
+    }
+
     /// Builds the mass-damping matrices for damping ratio `zeta` and step `dt` (no-op when
     /// `zeta` is 0).
     pub fn set_time_step(&mut self, zeta: f64, dt: f64) {
@@ -314,6 +333,10 @@ impl Built {
             self.model.mass_damping.clear();
             return;
         }
+        self.build_damping(zeta, dt);
+    }
+
+    fn build_damping(&mut self, zeta: f64, dt: f64) {
         let m = &self.model;
         let n_free = m.blocks.n_free;
         let mut kt = vec![Matrix3::<f64>::zeros(); n_free];

@@ -1,1 +1,179 @@
-//! Integration tests: scene_errors.
+//! Every rejection names the JSON path and says what is wrong; `slopedem run` exits 2 with it.
+
+use serde_json::{json, Value};
+use slopedem::scene::{parse_scene, SceneErrorKind};
+
+fn base() -> Value {
+    json!({
+        "version": 1,
+        "gravity": [0, 0, -9.81],
+        "materials": {"rock": {"density": 2600.0}},
+        "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": 30}},
+        "blocks": [
+            {"id": "base", "material": "rock", "fixed": true, "box": {"center": [0, 0, -0.5], "size": [4, 4, 1]}},
+            {"id": "b1", "material": "rock", "box": {"center": [0, 0, 0.5], "size": [1, 1, 1]}}
+        ],
+        "control": {"duration": 0.1}
+    })
+}
+
+/// A unit cube as a polyhedron, faces counter-clockwise seen from outside.
+fn cube_poly() -> Value {
+    json!({
+        "vertices": [[0,0,0],[1,0,0],[1,1,0],[0,1,0],[0,0,1],[1,0,1],[1,1,1],[0,1,1]],
+        "faces": [[0,3,2,1],[4,5,6,7],[0,1,5,4],[1,2,6,5],[2,3,7,6],[3,0,4,7]]
+    })
+}
+
+fn rejected(v: &Value) -> (String, String) {
+    let e = parse_scene(&v.to_string()).expect_err("scene should be rejected");
+    assert_eq!(e.kind, SceneErrorKind::InvalidScene);
+    (e.path, e.message)
+}
+
+#[test]
+fn a_valid_scene_and_a_valid_polyhedron_are_accepted() {
+    parse_scene(&base().to_string()).unwrap();
+    let mut v = base();
+    v["blocks"][1] = json!({"id": "p", "material": "rock", "polyhedron": cube_poly()});
+    parse_scene(&v.to_string()).unwrap();
+}
+
+#[test]
+fn unknown_material_and_joint_are_named() {
+    let mut v = base();
+    v["blocks"][1]["material"] = json!("granite");
+    let (p, m) = rejected(&v);
+    assert_eq!(p, "blocks[1].material");
+    assert!(m.contains("granite"));
+    let mut v = base();
+    v["contacts"] = json!({"joint": "fault"});
+    assert_eq!(rejected(&v).0, "contacts.joint");
+    let mut v = base();
+    v["contacts"] = json!({"pairs": [{"a": "base", "b": "b1", "joint": "nope"}]});
+    assert_eq!(rejected(&v).0, "contacts.pairs[0].joint");
+    let mut v = base();
+    v["contacts"] = json!({"pairs": [{"a": "base", "b": "zz", "joint": "default"}]});
+    assert_eq!(rejected(&v).0, "contacts.pairs[0].b");
+}
+
+#[test]
+fn duplicate_ids_density_friction_and_numbers() {
+    let mut v = base();
+    v["blocks"][1]["id"] = json!("base");
+    let (p, m) = rejected(&v);
+    assert_eq!(p, "blocks[1].id");
+    assert!(m.contains("duplicate"));
+    let mut v = base();
+    v["materials"]["rock"]["density"] = json!(0.0);
+    assert_eq!(rejected(&v).0, "materials.rock.density");
+    let mut v = base();
+    v["joints"]["default"]["friction_deg"] = json!(90.0);
+    assert_eq!(rejected(&v).0, "joints.default.friction_deg");
+    let mut v = base();
+    v["joints"]["default"]["friction_deg"] = json!(-1.0);
+    assert_eq!(rejected(&v).0, "joints.default.friction_deg");
+    // 89° is fine (tan φ = 57, no overflow).
+    let mut v = base();
+    v["joints"]["default"]["friction_deg"] = json!(89.0);
+    parse_scene(&v.to_string()).unwrap();
+    // A number too large for f64 is not finite: rejected at its path.
+    let text = base().to_string().replace("\"duration\":0.1", "\"duration\":1e999");
+    let e = parse_scene(&text).unwrap_err();
+    assert!(e.path.starts_with("control"), "{e}");
+    let mut v = base();
+    v["control"]["dt_factor"] = json!(0.5);
+    assert_eq!(rejected(&v).0, "control.dt_factor");
+    let mut v = base();
+    v["blocks"][1]["box"]["size"][2] = json!(0.0);
+    assert_eq!(rejected(&v).0, "blocks[1].box.size[2]");
+}
+
+#[test]
+fn unknown_fields_and_wrong_types_are_named() {
+    let mut v = base();
+    v["joints"]["default"]["frictoin_deg"] = json!(30);
+    let e = parse_scene(&v.to_string()).unwrap_err();
+    assert_eq!(e.kind, SceneErrorKind::InvalidScene);
+    assert!(e.path.starts_with("joints.default"), "{}", e.path);
+    assert!(e.message.contains("frictoin_deg"));
+    let mut v = base();
+    v["blocks"][1]["box"]["center"] = json!("here");
+    let e = parse_scene(&v.to_string()).unwrap_err();
+    assert_eq!(e.path, "blocks[1].box.center");
+    let e = parse_scene("{\"version\": 1,").unwrap_err();
+    assert_eq!(e.kind, SceneErrorKind::MalformedJson);
+}
+
+#[test]
+fn bad_polyhedra_name_the_face() {
+    // Not closed: drop the top face.
+    let mut p = cube_poly();
+    p["faces"].as_array_mut().unwrap().remove(1);
+    let mut v = base();
+    v["blocks"][1] = json!({"id": "p", "material": "rock", "polyhedron": p});
+    let (path, m) = rejected(&v);
+    println!("not closed: {path}: {m}");
+    assert!(path.starts_with("blocks[1].polyhedron"), "{path}");
+    // Wrongly wound: reverse face 2.
+    let mut p = cube_poly();
+    p["faces"][2] = json!([4, 5, 1, 0]);
+    let mut v = base();
+    v["blocks"][1] = json!({"id": "p", "material": "rock", "polyhedron": p});
+    let (path, m) = rejected(&v);
+    println!("wound: {path}: {m}");
+    assert!(path.starts_with("blocks[1].polyhedron.faces["), "{path}");
+    // Not convex: push vertex 6 inward (the faces through it stop being planar/convex).
+    let mut p = cube_poly();
+    p["vertices"][6] = json!([0.5, 0.5, 0.5]);
+    let mut v = base();
+    v["blocks"][1] = json!({"id": "p", "material": "rock", "polyhedron": p});
+    let (path, m) = rejected(&v);
+    println!("concave: {path}: {m}");
+    assert!(path.starts_with("blocks[1].polyhedron"), "{path}");
+    // Zero volume: all vertices in one plane.
+    let mut p = cube_poly();
+    for i in 4..8 {
+        p["vertices"][i][2] = json!(0.0);
+    }
+    let mut v = base();
+    v["blocks"][1] = json!({"id": "p", "material": "rock", "polyhedron": p});
+    let (path, m) = rejected(&v);
+    println!("flat: {path}: {m}");
+    assert!(path.starts_with("blocks[1].polyhedron"), "{path}");
+    // Index out of range names the face.
+    let mut p = cube_poly();
+    p["faces"][3][0] = json!(42);
+    let mut v = base();
+    v["blocks"][1] = json!({"id": "p", "material": "rock", "polyhedron": p});
+    assert_eq!(rejected(&v).0, "blocks[1].polyhedron.faces[3]");
+}
+
+#[test]
+fn slopedem_run_exits_2_with_the_path_on_a_rejected_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut v = base();
+    v["joints"]["default"]["friction_deg"] = json!(95);
+    let path = dir.path().join("bad.json");
+    std::fs::write(&path, v.to_string()).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem")).arg("run").arg(&path).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("joints.default.friction_deg"), "{err}");
+}
+
+#[test]
+fn slopedem_run_writes_the_result_document() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_path = dir.path().join("r.json");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/sliding-block.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem"))
+        .args(["run", scene, "--threads", "1", "--out"])
+        .arg(&out_path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: slopedem::result::ResultDoc = serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
+    assert_eq!(r.outcome.as_str(), "unconverged");
+    assert!(r.blocks.iter().any(|b| b.id == "b1" && b.sliding));
+}
