@@ -1,1 +1,749 @@
 openapi: 3.1.0
+info:
+  title: slopedem
+  version: "1"
+  summary: Face-to-face rigid block DEM for rock slopes, as a job service.
+  description: |
+    Submit a scene document (contract section 1) as a job, poll it, and read its energy
+    history, slide flags, final block states and result document (contract section 2).
+
+    Units are SI. Every error has the shape `{"error": {"code", "message", "path"}}`, where
+    `path` names the offending field: a JSON path into the scene (`blocks[3].polyhedron.faces[2]`),
+    a query parameter (`limit`), the path parameter `id`, or a header (`Idempotency-Key`);
+    it is null when no single field is at fault.
+
+    When the server runs with `--api-token` (or `SLOPEDEM_API_TOKEN`), every `/v1` route
+    requires `Authorization: Bearer <token>`; `/healthz` and `/openapi.yaml` stay open.
+
+    Query parameters are checked strictly: an unknown or repeated parameter is a 400 naming it.
+  license:
+    name: MIT OR Apache-2.0
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - bearer: []
+tags:
+  - name: jobs
+  - name: results
+  - name: service
+
+paths:
+  /v1/jobs:
+    post:
+      tags: [jobs]
+      operationId: submitJob
+      summary: Submit a scene as a job
+      description: |
+        The body is validated at once: malformed JSON is 400, a rejected scene 422 (with the
+        JSON path of the first problem), a body over `--max-body-mb` 413. An accepted scene is
+        stored exactly as received, with the SHA-256 of its canonical form and the solver
+        version, and queued (202).
+
+        With an `Idempotency-Key`, a retry with the same key and the same body returns the same
+        job (200, its current state) instead of a new one; the same key with another body is 409.
+      parameters:
+        - $ref: "#/components/parameters/IdempotencyKey"
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/Scene"
+      responses:
+        "202":
+          description: Queued.
+          headers:
+            Location:
+              description: The job's URL.
+              schema: { type: string }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "200":
+          description: An idempotent retry; the job the key was first used for.
+          headers:
+            Location:
+              description: The job's URL.
+              schema: { type: string }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "413": { $ref: "#/components/responses/PayloadTooLarge" }
+        "422": { $ref: "#/components/responses/InvalidScene" }
+        "500": { $ref: "#/components/responses/InternalError" }
+    get:
+      tags: [jobs]
+      operationId: listJobs
+      summary: A page of jobs, newest first
+      parameters:
+        - $ref: "#/components/parameters/Status"
+        - $ref: "#/components/parameters/ListLimit"
+        - $ref: "#/components/parameters/Cursor"
+      responses:
+        "200":
+          description: A page of jobs.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/JobList" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /v1/jobs/{id}:
+    get:
+      tags: [jobs]
+      operationId: getJob
+      summary: One job with its status and progress
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+      responses:
+        "200":
+          description: The job.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /v1/jobs/{id}/cancel:
+    post:
+      tags: [jobs]
+      operationId: cancelJob
+      summary: Cancel a job
+      description: |
+        A queued job is cancelled at once (200). A running job is asked to stop (202,
+        `cancel_requested: true`); its solver stops cooperatively and the job ends as
+        `cancelled` within a second. A job that has already finished is 409.
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+      responses:
+        "200":
+          description: The queued job is now cancelled.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "202":
+          description: The running job was asked to stop.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /v1/jobs/{id}/scene:
+    get:
+      tags: [jobs]
+      operationId: getJobScene
+      summary: The scene exactly as submitted
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+      responses:
+        "200":
+          description: The request body of the submission, byte for byte.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Scene" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /v1/jobs/{id}/energy:
+    get:
+      tags: [results]
+      operationId: getJobEnergy
+      summary: Energy records by step range
+      description: |
+        Records with `from_step <= step <= to_step` in step order, at most `limit`. Readable
+        while the job runs: the series grows batch by batch (each batch is one transaction).
+
+        `next_from_step` is where to continue: the step of the next stored record when the page
+        is full, the step after the last record returned while the job is still queued or
+        running, and null once the job has finished and everything up to `to_step` was returned.
+
+        With `Accept: text/csv` or `format=csv` the same records come as CSV: a header row
+        `step,time,kinetic,kinetic_nonsliding,sliding_blocks`, then one record a line, and
+        `next_from_step` in the `X-Next-From-Step` header when there is one. `format` wins over
+        `Accept`. CSV pages default to the largest limit so that a spreadsheet download is
+        complete for series up to 100,000 records.
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+        - $ref: "#/components/parameters/FromStep"
+        - $ref: "#/components/parameters/ToStep"
+        - $ref: "#/components/parameters/EnergyLimit"
+        - $ref: "#/components/parameters/Trial"
+        - $ref: "#/components/parameters/Format"
+      responses:
+        "200":
+          description: A page of records.
+          headers:
+            X-Next-From-Step:
+              description: CSV only; `next_from_step` when it is not null.
+              schema: { type: integer, minimum: 0 }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/EnergyPage" }
+            text/csv:
+              schema:
+                type: string
+                examples:
+                  - "step,time,kinetic,kinetic_nonsliding,sliding_blocks\n0,0.0,0.0,0.0,0\n10,0.00227,0.0012,0.0,1\n"
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /v1/jobs/{id}/slides:
+    get:
+      tags: [results]
+      operationId: getJobSlides
+      summary: The slide flag of every block at a step
+      description: |
+        Rebuilt from the stored slide-flag transitions: every flag is false at step 0, and the
+        flag at step N is the last transition at or before N. Blocks are those of the final
+        result once the job is done, else those of the scene's `blocks` list (a slope form's
+        generated blocks appear as they first change). Available while the job runs for every
+        step up to its progress; a later step is 409.
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+        - $ref: "#/components/parameters/Step"
+        - $ref: "#/components/parameters/Trial"
+      responses:
+        "200":
+          description: The flags.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Slides" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /v1/jobs/{id}/blocks:
+    get:
+      tags: [results]
+      operationId: getJobBlocks
+      summary: Final state of every block, once done
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+      responses:
+        "200":
+          description: The blocks in scene order.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/BlockList" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /v1/jobs/{id}/summary:
+    get:
+      tags: [results]
+      operationId: getJobSummary
+      summary: The result document without its energy and blocks arrays, once done
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+      responses:
+        "200":
+          description: The summary.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/ResultSummary" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /v1/jobs/{id}/result:
+    get:
+      tags: [results]
+      operationId: getJobResult
+      summary: The full result document (contract section 2), once done
+      description: The same document `slopedem run` writes for the scene.
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+      responses:
+        "200":
+          description: The result document.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/ResultDoc" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /healthz:
+    get:
+      tags: [service]
+      operationId: health
+      summary: Liveness and database check (no token needed)
+      security: []
+      responses:
+        "200":
+          description: The service and its database answer.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Health" }
+        "500": { $ref: "#/components/responses/InternalError" }
+
+  /openapi.yaml:
+    get:
+      tags: [service]
+      operationId: openapi
+      summary: This document (no token needed)
+      security: []
+      responses:
+        "200":
+          description: OpenAPI 3.1 description of the API.
+          content:
+            application/yaml:
+              schema: { type: string }
+
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+      description: Only when the server runs with `--api-token` / `SLOPEDEM_API_TOKEN`.
+
+  parameters:
+    JobId:
+      name: id
+      in: path
+      required: true
+      description: Job id (a UUID v7). Anything that is not a known job id is 404.
+      schema: { type: string }
+    IdempotencyKey:
+      name: Idempotency-Key
+      in: header
+      required: false
+      description: 1 to 255 visible ASCII characters chosen by the client, e.g. a UUID.
+      schema: { type: string, minLength: 1, maxLength: 255 }
+    Status:
+      name: status
+      in: query
+      required: false
+      description: Only jobs in these states, comma-separated (e.g. `queued,running`).
+      schema: { type: string }
+    ListLimit:
+      name: limit
+      in: query
+      required: false
+      description: Page size.
+      schema: { type: integer, minimum: 1, maximum: 1000, default: 50 }
+    Cursor:
+      name: cursor
+      in: query
+      required: false
+      description: "`next_cursor` of the previous page (opaque)."
+      schema: { type: string }
+    FromStep:
+      name: from_step
+      in: query
+      required: false
+      description: First step, inclusive.
+      schema: { type: integer, minimum: 0, default: 0 }
+    ToStep:
+      name: to_step
+      in: query
+      required: false
+      description: Last step, inclusive (not before `from_step`).
+      schema: { type: integer, minimum: 0 }
+    EnergyLimit:
+      name: limit
+      in: query
+      required: false
+      description: At most this many records (default 1000 for JSON, 100000 for CSV).
+      schema: { type: integer, minimum: 1, maximum: 100000 }
+    Trial:
+      name: trial
+      in: query
+      required: false
+      description: Strength-reduction trial (0 for a dynamic run).
+      schema: { type: integer, minimum: 0, default: 0 }
+    Format:
+      name: format
+      in: query
+      required: false
+      description: "`csv` or `json`; overrides the Accept header."
+      schema: { type: string, enum: [json, csv] }
+    Step:
+      name: step
+      in: query
+      required: false
+      description: The step (default the last stored one).
+      schema: { type: integer, minimum: 0 }
+
+  responses:
+    BadRequest:
+      description: Malformed JSON body, or an invalid query parameter or header (named in `path`).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+          examples:
+            malformed:
+              value: { error: { code: malformed_json, message: "expected `,` or `}` at line 3 column 5", path: "" } }
+            parameter:
+              value: { error: { code: invalid_parameter, message: "query parameter limit must be between 1 and 100000, got 0", path: limit } }
+    Unauthorized:
+      description: A token is configured and the request did not carry it.
+      headers:
+        WWW-Authenticate:
+          schema: { type: string }
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    NotFound:
+      description: No job with this id.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+          example: { error: { code: job_not_found, message: "no job with id 0193...", path: id } }
+    Conflict:
+      description: |
+        The request conflicts with the job's state: cancelling a finished job (`job_finished`),
+        an `Idempotency-Key` reused with another body (`idempotency_key_reused`), results of a
+        job that is not done (`result_not_ready`), slide flags at a step not reached yet
+        (`step_not_reached`).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    PayloadTooLarge:
+      description: The body is larger than `--max-body-mb`.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    InvalidScene:
+      description: Well-formed JSON that is not an acceptable scene; `path` is the JSON path.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+          example: { error: { code: invalid_scene, message: "friction_deg must be in [0, 90)", path: joints.default.friction_deg } }
+    InternalError:
+      description: The database or the server failed; details are in the server log.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+
+  schemas:
+    Error:
+      type: object
+      additionalProperties: false
+      required: [error]
+      properties:
+        error:
+          type: object
+          additionalProperties: false
+          required: [code, message, path]
+          properties:
+            code:
+              type: string
+              enum:
+                - malformed_json
+                - invalid_scene
+                - payload_too_large
+                - job_not_found
+                - route_not_found
+                - method_not_allowed
+                - invalid_parameter
+                - invalid_header
+                - job_finished
+                - idempotency_key_reused
+                - result_not_ready
+                - step_not_reached
+                - unauthorized
+                - storage_error
+                - internal
+            message: { type: string, description: What is wrong, in words. }
+            path:
+              type: [string, "null"]
+              description: The offending field ("" for the document root), or null.
+
+    JobStatus:
+      type: string
+      enum: [queued, running, done, failed, cancelled]
+
+    Outcome:
+      type: string
+      enum: [stable, sliding, unconverged, diverged]
+
+    Progress:
+      type: object
+      additionalProperties: false
+      required: [trial, step, time, kinetic]
+      properties:
+        trial: { type: integer, minimum: 0, description: Strength-reduction trial. }
+        step: { type: integer, minimum: 0, description: Steps done. }
+        time: { type: number, description: Simulated time, s. }
+        kinetic: { type: number, description: Kinetic energy at the last record, J. }
+
+    Job:
+      type: object
+      additionalProperties: false
+      required: [id, status, label, outcome, progress, created_at, started_at, finished_at, error,
+                 attempts, cancel_requested, scene_hash, solver_version]
+      properties:
+        id: { type: string, description: UUID v7 (ids sort by submission time). }
+        status: { $ref: "#/components/schemas/JobStatus" }
+        label: { type: string, description: The scene's label. }
+        outcome:
+          description: The result's outcome once done.
+          oneOf:
+            - { $ref: "#/components/schemas/Outcome" }
+            - { type: "null" }
+        progress: { $ref: "#/components/schemas/Progress" }
+        created_at: { type: string, description: Submission time, RFC 3339 UTC. }
+        started_at: { type: [string, "null"], description: Start of the current or last attempt. }
+        finished_at: { type: [string, "null"] }
+        error: { type: [string, "null"], description: Why the job failed or was cancelled. }
+        attempts:
+          type: integer
+          minimum: 0
+          description: Times a worker has claimed the job; a job interrupted 3 times stays failed.
+        cancel_requested: { type: boolean }
+        scene_hash: { type: string, description: SHA-256 of the scene's canonical JSON. }
+        solver_version: { type: string }
+
+    JobList:
+      type: object
+      additionalProperties: false
+      required: [jobs, next_cursor]
+      properties:
+        jobs:
+          type: array
+          items: { $ref: "#/components/schemas/Job" }
+        next_cursor:
+          type: [string, "null"]
+          description: Pass as `cursor` for the next page; null on the last page.
+
+    EnergyRecord:
+      type: object
+      additionalProperties: false
+      required: [step, time, kinetic, kinetic_nonsliding, sliding_blocks]
+      properties:
+        step: { type: integer, minimum: 0 }
+        time: { type: number, description: Simulated time, s. }
+        kinetic: { type: number, description: "Ek = Σ ½·m·|v|² + ½·ωᵀ·I·ω over the free blocks, J." }
+        kinetic_nonsliding: { type: number, description: "E'k = Ek − Ek of the blocks flagged sliding, J." }
+        sliding_blocks: { type: integer, minimum: 0 }
+
+    EnergyPage:
+      type: object
+      additionalProperties: false
+      required: [job, trial, records, next_from_step]
+      properties:
+        job: { type: string }
+        trial: { type: integer, minimum: 0 }
+        records:
+          type: array
+          items: { $ref: "#/components/schemas/EnergyRecord" }
+        next_from_step: { type: [integer, "null"], minimum: 0 }
+
+    Vec3:
+      type: array
+      items: { type: number }
+      minItems: 3
+      maxItems: 3
+
+    BlockResult:
+      type: object
+      additionalProperties: false
+      required: [id, fixed, sliding, first_sliding_step, displacement, rotation, velocity, angular_velocity]
+      properties:
+        id: { type: string }
+        fixed: { type: boolean }
+        sliding: { type: boolean, description: The flag at the last step. }
+        first_sliding_step: { type: [integer, "null"], minimum: 0 }
+        displacement: { $ref: "#/components/schemas/Vec3", description: "Of the centroid, m." }
+        rotation: { $ref: "#/components/schemas/Vec3", description: "Rotation vector (axis × angle), rad." }
+        velocity: { $ref: "#/components/schemas/Vec3", description: m/s. }
+        angular_velocity: { $ref: "#/components/schemas/Vec3", description: "rad/s, world frame." }
+
+    BlockList:
+      type: object
+      additionalProperties: false
+      required: [job, blocks]
+      properties:
+        job: { type: string }
+        blocks:
+          type: array
+          items: { $ref: "#/components/schemas/BlockResult" }
+
+    BlockFlag:
+      type: object
+      additionalProperties: false
+      required: [index, id, sliding, since_step]
+      properties:
+        index: { type: integer, minimum: 0, description: Index in the result's block list. }
+        id: { type: string }
+        sliding: { type: boolean }
+        since_step:
+          type: [integer, "null"]
+          minimum: 0
+          description: Step of the last transition at or before the step asked (null - never changed).
+
+    Slides:
+      type: object
+      additionalProperties: false
+      required: [job, trial, step, sliding_blocks, blocks]
+      properties:
+        job: { type: string }
+        trial: { type: integer, minimum: 0 }
+        step: { type: integer, minimum: 0 }
+        sliding_blocks: { type: integer, minimum: 0 }
+        blocks:
+          type: array
+          items: { $ref: "#/components/schemas/BlockFlag" }
+
+    Health:
+      type: object
+      additionalProperties: false
+      required: [status, solver_version]
+      properties:
+        status: { const: ok }
+        solver_version: { type: string }
+
+    JointReport:
+      type: object
+      required: [kn, ks, pi1]
+      properties:
+        kn: { type: number, description: Normal stiffness per unit area, N/m³. }
+        ks: { type: number, description: Shear stiffness per unit area, N/m³. }
+        pi1: { type: [number, "null"] }
+        friction_deg: { type: number }
+        cohesion: { type: number }
+        tensile_strength: { type: number }
+        stiffness_form: { type: string }
+        contacts: { type: integer, minimum: 0 }
+
+    FosReport:
+      type: object
+      required: [factor, bracket, trials]
+      properties:
+        factor: { type: number }
+        bracket: { type: array, items: { type: number }, minItems: 2, maxItems: 2 }
+        trials:
+          type: array
+          items:
+            type: object
+            required: [factor, verdict, steps, max_displacement]
+            properties:
+              factor: { type: number }
+              verdict: { type: string }
+              steps: { type: integer, minimum: 0 }
+              max_displacement: { type: number }
+              wall_seconds: { type: number }
+        mechanism: { type: array, items: { type: string } }
+
+    ResultSummary:
+      description: The result document without `energy` and `blocks`.
+      type: object
+      required: [outcome, stop_reason, steps, time, dt, critical_dt, wall_seconds, joints, diagnostics]
+      properties:
+        label: { type: string }
+        outcome: { $ref: "#/components/schemas/Outcome" }
+        stop_reason: { type: string }
+        steps: { type: integer, minimum: 0 }
+        time: { type: number, description: Simulated time reached, s. }
+        dt: { type: number, description: Time step, s. }
+        critical_dt: { type: [number, "null"], description: "2/ω_max, s; null without contacts." }
+        wall_seconds: { type: number }
+        joints:
+          type: object
+          additionalProperties: { $ref: "#/components/schemas/JointReport" }
+        diagnostics:
+          type: object
+          required: [contacts, lumped_points]
+          properties:
+            contacts: { type: integer, minimum: 0 }
+            lumped_points: { type: integer, minimum: 0 }
+            left_out: { type: array, items: { type: string } }
+            warnings: { type: array, items: { type: string } }
+        fos: { $ref: "#/components/schemas/FosReport" }
+
+    ResultDoc:
+      description: The result document (contract section 2).
+      allOf:
+        - $ref: "#/components/schemas/ResultSummary"
+        - type: object
+          required: [energy, blocks]
+          properties:
+            energy:
+              type: array
+              items: { $ref: "#/components/schemas/EnergyRecord" }
+            blocks:
+              type: array
+              items: { $ref: "#/components/schemas/BlockResult" }
+
+    Scene:
+      description: |
+        The scene document, version 1 (contract section 1). The server validates it fully;
+        this schema gives its outline. Unknown fields are rejected.
+      type: object
+      required: [version, gravity, materials, joints, control]
+      properties:
+        version: { const: 1 }
+        label: { type: string }
+        gravity: { $ref: "#/components/schemas/Vec3", description: "m/s²." }
+        materials:
+          type: object
+          additionalProperties:
+            type: object
+            required: [density]
+            properties:
+              density: { type: number, exclusiveMinimum: 0 }
+        joints:
+          type: object
+          additionalProperties:
+            type: object
+            required: [friction_deg]
+            properties:
+              friction_deg: { type: number, minimum: 0, exclusiveMaximum: 90 }
+              cohesion: { type: number, minimum: 0 }
+              tensile_strength: { type: number, minimum: 0 }
+              kn: { type: number }
+              ks: { type: number }
+              wave: { type: object }
+              rock: { type: object }
+              infill: { type: object }
+        blocks:
+          type: array
+          items:
+            type: object
+            required: [id, material]
+            properties:
+              id: { type: string }
+              material: { type: string }
+              fixed: { type: boolean }
+              box: { type: object }
+              polyhedron: { type: object }
+              velocity: { $ref: "#/components/schemas/Vec3" }
+              angular_velocity: { $ref: "#/components/schemas/Vec3" }
+        slope: { type: object }
+        contacts: { type: object }
+        control:
+          type: object
+          required: [duration]
+          properties:
+            duration: { type: number, exclusiveMinimum: 0 }
+            max_steps: { type: integer, minimum: 1 }
+            dt: { type: [number, "null"] }
+            dt_factor: { type: number }
+            damping: { type: object }
+            stop: { type: object }
+            record_every: { type: integer, minimum: 1 }
+            rotation: { type: boolean }
+            analysis: { enum: [dynamic, fos] }
+            fos: { type: object }
+            max_wall_seconds:
+              type: number
+              exclusiveMinimum: 0
+              description: Wall-time limit for this job, s; the smaller of this and `--max-job-seconds` applies.

@@ -159,11 +159,6 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
     let threads = config
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(|i| format!("slopedem-solver-{i}"))
-        .build()
-        .context("building the solver thread pool")?;
     let listener = tokio::net::TcpListener::bind(&config.bind)
         .await
         .with_context(|| format!("binding {}", config.bind))?;
@@ -191,11 +186,11 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
         store.clone(),
         worker::WorkerConfig {
             workers: config.workers,
+            threads,
             max_job_seconds: config.max_job_seconds,
             flush_interval: config.flush_interval,
             poll_interval: config.poll_interval,
         },
-        Arc::new(pool),
         queue,
         stopping.clone(),
         stop_rx,
@@ -219,6 +214,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
                 tracing_subscriber::EnvFilter::new("info,tower_http=warn,sqlx=warn")
             }),
         )
+        .with_writer(std::io::stderr)
         .try_init();
     let config = ServiceConfig::from(args);
     if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -1,1 +1,12 @@
-//! Integration tests: service.
+//! Integration tests of the REST service (issue 3): each test starts the real server on
+//! 127.0.0.1:0 with a temporary SQLite file and talks HTTP to it; every JSON response is
+//! checked against openapi.yaml by the harness.
+
+mod bad_input;
+mod faults;
+mod harness;
+mod lifecycle;
+mod load;
+mod openapi;
+mod process;
+mod store;

@@ -37,17 +37,29 @@ async fn submit(
 ) -> Result<Response, ApiError> {
     let body = body.map_err(|r| ApiError::from_body_rejection(r, state.max_body_bytes))?;
     let key = idempotency_key(&headers)?;
-    let text = std::str::from_utf8(&body).map_err(|e| ApiError::MalformedJson {
-        path: String::new(),
-        message: format!("the body is not UTF-8 text: {e}"),
-    })?;
-    let scene = crate::scene::parse_scene(text)?;
+    // Parsing and validating a large scene is CPU work: keep it off the async threads.
+    let (text, scene, body_hash) = tokio::task::spawn_blocking(move || {
+        let text = match String::from_utf8(body.to_vec()) {
+            Ok(t) => t,
+            Err(e) => {
+                return Err(ApiError::MalformedJson {
+                    path: String::new(),
+                    message: format!("the body is not UTF-8 text: {e}"),
+                })
+            }
+        };
+        let scene = crate::scene::parse_scene(&text)?;
+        let body_hash = sha256_hex(text.as_bytes());
+        Ok((text, scene, body_hash))
+    })
+    .await
+    .map_err(|e| ApiError::Internal(format!("validating the scene failed: {e}")))??;
     let job = NewJob {
         id: Uuid::now_v7(),
         label: scene.label.clone(),
-        scene: text.to_string(),
+        scene: text,
         scene_hash: scene.canonical_hash(),
-        body_hash: sha256_hex(&body),
+        body_hash,
         idempotency_key: key.clone(),
         solver_version: crate::SOLVER_VERSION.to_string(),
     };

@@ -251,7 +251,8 @@ impl SqliteStore {
     ) -> Result<Option<JobStatus>, StoreError> {
         let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
         let status: Option<String> = match how {
-            Finish::Done(doc) => sqlx::query_scalar(concat!(
+            Finish::Done(doc) => {
+                sqlx::query_scalar(concat!(
                 "UPDATE jobs SET ",
                 "status = CASE cancel_requested WHEN 1 THEN 'cancelled' ELSE 'done' END, ",
                 "outcome = CASE cancel_requested WHEN 1 THEN NULL ELSE ?1 END, ",
@@ -262,13 +263,14 @@ impl SqliteStore {
                 now_sql!(),
                 " WHERE seq = ?4 AND status = 'running' AND attempts = ?5 RETURNING status"
             ))
-            .bind(doc.outcome.as_str())
-            .bind(to_i64(doc.steps, "steps")?)
-            .bind(doc.time)
-            .bind(lease.key)
-            .bind(i64::from(lease.attempt))
-            .fetch_optional(&mut *tx)
-            .await?,
+                .bind(doc.outcome.as_str())
+                .bind(to_i64(doc.steps, "steps")?)
+                .bind(doc.time)
+                .bind(lease.key)
+                .bind(i64::from(lease.attempt))
+                .fetch_optional(&mut *tx)
+                .await?
+            }
             Finish::Failed(reason) | Finish::Cancelled(reason) => {
                 let status = if matches!(how, Finish::Failed(_)) {
                     "failed"

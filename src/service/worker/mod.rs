@@ -1,5 +1,6 @@
 //! The queue's consumers: `--workers N` tasks, each claiming one job at a time and running its
-//! solver on a blocking thread inside the service's rayon pool (`--threads`), while a writer
+//! solver on a blocking thread (`spawn_blocking`), where [`crate::analysis::run`] enters its own
+//! rayon pool of `--threads` threads, so solver threads never starve tokio; meanwhile a writer
 //! task stores the job's history in batched transactions.
 //!
 //! A job attempt ends in exactly one of: done (result stored), failed (reason stored),
@@ -26,6 +27,8 @@ use tokio::task::JoinHandle;
 pub struct WorkerConfig {
     /// Jobs run at a time.
     pub workers: usize,
+    /// Solver threads per running job.
+    pub threads: usize,
     /// Wall-time limit per job, s (`--max-job-seconds`).
     pub max_job_seconds: Option<f64>,
     /// How often a running job's history and progress are written.
@@ -38,7 +41,6 @@ pub struct WorkerConfig {
 struct Shared {
     store: DynStore,
     config: WorkerConfig,
-    pool: Arc<rayon::ThreadPool>,
     queue: Arc<Notify>,
     /// Set once on shutdown; read by every running solver's observer.
     stopping: Arc<AtomicBool>,
@@ -56,7 +58,6 @@ impl Workers {
     pub fn spawn(
         store: DynStore,
         config: WorkerConfig,
-        pool: Arc<rayon::ThreadPool>,
         queue: Arc<Notify>,
         stopping: Arc<AtomicBool>,
         stop_rx: watch::Receiver<bool>,
@@ -65,7 +66,6 @@ impl Workers {
         let shared = Arc::new(Shared {
             store,
             config,
-            pool,
             queue,
             stopping,
             stop_rx,
@@ -124,42 +124,56 @@ fn wall_limit(config: &WorkerConfig, scene: &crate::scene::Scene) -> Option<(f64
 }
 
 /// What the blocking half returns.
-type SolverOutput = (Result<ResultDoc, RunError>, Seen);
+struct SolverOutput {
+    /// The wall-time limit that applied, and where it came from.
+    limit: Option<(f64, &'static str)>,
+    /// The solver's answer (a scene the solver rejects is `RunError::Scene`).
+    result: Result<ResultDoc, RunError>,
+    /// What the observer saw.
+    seen: Seen,
+}
 
 async fn run_job(shared: &Shared, job: ClaimedJob) {
     let lease = job.lease;
     let store = &shared.store;
-    let scene = match crate::scene::parse_scene(&job.scene) {
-        Ok(s) => s,
-        Err(e) => {
-            let reason = format!("scene rejected by slopedem {}: {e}", crate::SOLVER_VERSION);
-            end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
-            return;
-        }
-    };
-    let limit = wall_limit(&shared.config, &scene);
-    let deadline = limit
-        .and_then(|(s, _)| Duration::try_from_secs_f64(s).ok())
-        .map(|d| Instant::now() + d);
-    let options = RunOptions {
-        threads: Some(shared.pool.current_num_threads()),
-        max_wall_seconds: limit.map(|l| l.0),
-    };
-
     let stop = Arc::new(StopFlag::default());
     let (tx, mut rx) = mpsc::channel::<ProgressBatch>(4);
     let observer = JobObserver::new(
         tx,
         stop.clone(),
         shared.stopping.clone(),
-        deadline,
         shared.config.flush_interval,
     );
-    let pool = shared.pool.clone();
+    let config = shared.config.clone();
+    let text = job.scene;
+    // Parsing and validation are CPU work too (and must not take a worker task down if they
+    // panic), so they run on the blocking thread with the solver.
     let solver = tokio::task::spawn_blocking(move || -> SolverOutput {
         let mut observer = observer;
-        let result = pool.install(|| crate::analysis::run(&scene, &options, &mut observer));
-        (result, observer.finish())
+        let scene = match crate::scene::parse_scene(&text) {
+            Ok(s) => s,
+            Err(e) => {
+                return SolverOutput {
+                    limit: None,
+                    result: Err(RunError::Scene(e)),
+                    seen: Seen::default(),
+                }
+            }
+        };
+        let limit = wall_limit(&config, &scene);
+        if let Some(d) = limit.and_then(|(s, _)| Duration::try_from_secs_f64(s).ok()) {
+            observer.set_deadline(Instant::now() + d);
+        }
+        let options = RunOptions {
+            threads: Some(config.threads),
+            max_wall_seconds: limit.map(|l| l.0),
+        };
+        let result = crate::analysis::run(&scene, &options, &mut observer);
+        SolverOutput {
+            limit,
+            result,
+            seen: observer.finish(),
+        }
     });
 
     // The writer: one transaction per batch, fenced by the lease; learns of cancel requests.
@@ -183,7 +197,11 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
         }
     }
 
-    let (result, seen) = match solver.await {
+    let SolverOutput {
+        limit,
+        result,
+        seen,
+    } = match solver.await {
         Ok(out) => out,
         Err(e) => {
             let reason = if e.is_panic() {
@@ -347,9 +365,11 @@ mod tests {
     #[test]
     fn the_smaller_wall_limit_applies_and_names_its_source() {
         let scene_json = include_str!("../../../examples/sliding-block.json");
-        let mut scene = crate::scene::parse_scene(scene_json).expect("example parses");
+        let mut scene: crate::scene::Scene =
+            serde_json::from_str(scene_json).expect("example parses");
         let mut config = WorkerConfig {
             workers: 1,
+            threads: 1,
             max_job_seconds: Some(10.0),
             flush_interval: Duration::from_millis(200),
             poll_interval: Duration::from_millis(200),

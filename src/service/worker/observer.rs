@@ -81,24 +81,28 @@ pub struct JobObserver {
 
 impl JobObserver {
     /// An observer that sends batches on `tx` every `flush_every`, and stops the solver when
-    /// `stop` is raised, `shutdown` is set or `deadline` passes.
+    /// `stop` is raised or `shutdown` is set.
     pub fn new(
         tx: mpsc::Sender<ProgressBatch>,
         stop: Arc<StopFlag>,
         shutdown: Arc<AtomicBool>,
-        deadline: Option<Instant>,
         flush_every: Duration,
     ) -> JobObserver {
         JobObserver {
             tx,
             stop,
             shutdown,
-            deadline,
+            deadline: None,
             flush_every,
             last_flush: Instant::now(),
             batch: ProgressBatch::default(),
             seen: Seen::default(),
         }
+    }
+
+    /// Stops the solver (with [`StopCause::WallTime`]) once `deadline` passes.
+    pub fn set_deadline(&mut self, deadline: Instant) {
+        self.deadline = Some(deadline);
     }
 
     /// Sends what is buffered (and the progress now). Blocks while the writer is behind.

@@ -1,0 +1,213 @@
+//! Cancel, wall-time limits, clean shutdown and crash recovery, against the real solver.
+
+use super::harness::{config, sliding_block_with, Client, Server, TempDb, SLIDING_BLOCK};
+use serde_json::json;
+use slopedem::analysis::{run, NoObserver, RunOptions};
+use slopedem::result::{EnergyRecord, ResultDoc};
+use std::time::{Duration, Instant};
+
+/// The sliding block, running until stopped (about a day of simulated time).
+pub fn endless_scene() -> String {
+    sliding_block_with(
+        json!({"duration": 1.0e5, "max_steps": 1_000_000_000_000u64, "record_every": 50}),
+    )
+}
+
+fn in_process(scene: &str) -> ResultDoc {
+    let scene = slopedem::scene::parse_scene(scene).expect("scene parses");
+    run(
+        &scene,
+        &RunOptions {
+            threads: Some(1),
+            max_wall_seconds: None,
+        },
+        &mut NoObserver,
+    )
+    .expect("run")
+}
+
+/// The sliding block with `max_steps` chosen so that the run takes about `seconds` here.
+pub fn scene_taking(seconds: f64) -> String {
+    let t0 = Instant::now();
+    let probe = in_process(SLIDING_BLOCK);
+    let per_step = t0.elapsed().as_secs_f64() / probe.steps.max(1) as f64;
+    let steps = ((seconds / per_step) as u64).clamp(2_000, 50_000_000);
+    sliding_block_with(json!({"duration": 1.0e5, "max_steps": steps, "record_every": 20}))
+}
+
+async fn wait_running_with_history(c: &Client, id: &str) {
+    c.wait_for(id, Duration::from_secs(30), |j| {
+        j["status"] == "running" && j["progress"]["step"].as_u64() > Some(0)
+    })
+    .await;
+    let t0 = Instant::now();
+    loop {
+        let r = c.get("/v1/jobs/{id}/energy", &[id], "limit=1").await;
+        if !r.json["records"].as_array().unwrap().is_empty() {
+            return;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "no energy history appeared"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+fn records(v: &[serde_json::Value]) -> Vec<EnergyRecord> {
+    v.iter()
+        .map(|r| serde_json::from_value(r.clone()).expect("energy record"))
+        .collect()
+}
+
+fn assert_clean_series(series: &[EnergyRecord]) {
+    assert!(!series.is_empty());
+    assert_eq!(series[0].step, 0);
+    for w in series.windows(2) {
+        assert!(
+            w[0].step < w[1].step,
+            "steps not strictly increasing: {} then {}",
+            w[0].step,
+            w[1].step
+        );
+    }
+}
+
+#[tokio::test]
+async fn cancel_stops_a_running_job_within_a_second_and_the_worker_goes_on() {
+    let db = TempDb::new();
+    let server = Server::start(config(&db.path));
+    let c = Client::new(&server);
+    let id = c.submit(&endless_scene()).await;
+    wait_running_with_history(&c, &id).await;
+
+    let t0 = Instant::now();
+    let r = c.post("/v1/jobs/{id}/cancel", &[&id], None).await;
+    assert_eq!(r.status, 202, "{}", r.text);
+    assert_eq!(r.json["cancel_requested"], true);
+    let job = c.wait_finished(&id, Duration::from_secs(5)).await;
+    let took = t0.elapsed();
+    assert_eq!(job["status"], "cancelled", "{job}");
+    assert!(took < Duration::from_secs(1), "cancel took {took:?}");
+    assert!(
+        job["error"]
+            .as_str()
+            .unwrap()
+            .contains("cancelled by request at step"),
+        "{job}"
+    );
+
+    // The partial history stays readable and clean; there is no result.
+    let series = records(&c.all_energy(&id, 100_000).await);
+    assert_clean_series(&series);
+    assert_eq!(c.get("/v1/jobs/{id}/result", &[&id], "").await.status, 409);
+    assert_eq!(
+        c.post("/v1/jobs/{id}/cancel", &[&id], None).await.status,
+        409
+    );
+
+    // The worker is free again.
+    let next = c.submit(SLIDING_BLOCK).await;
+    assert_eq!(
+        c.wait_finished(&next, Duration::from_secs(60)).await["status"],
+        "done"
+    );
+    server.shutdown();
+}
+
+#[tokio::test]
+async fn wall_time_limits_end_a_job_as_failed_naming_the_limit() {
+    let db = TempDb::new();
+    let mut cfg = config(&db.path);
+    cfg.max_job_seconds = Some(0.4);
+    let server = Server::start(cfg);
+    let c = Client::new(&server);
+    let scene_limited = sliding_block_with(
+        json!({"duration": 1.0e5, "max_steps": 1_000_000_000_000u64, "max_wall_seconds": 0.2}),
+    );
+    let by_scene = c.submit(&scene_limited).await;
+    let by_service = c.submit(&endless_scene()).await;
+    for (id, limit) in [
+        (&by_scene, "0.2 s (control.max_wall_seconds)"),
+        (&by_service, "0.4 s (--max-job-seconds)"),
+    ] {
+        let job = c.wait_finished(id, Duration::from_secs(20)).await;
+        assert_eq!(job["status"], "failed", "{job}");
+        let error = job["error"].as_str().unwrap();
+        assert!(
+            error.contains("wall-time limit") && error.contains(limit),
+            "{error}"
+        );
+    }
+    server.shutdown();
+}
+
+#[tokio::test]
+async fn clean_shutdown_requeues_the_running_job_without_using_an_attempt() {
+    let db = TempDb::new();
+    let server = Server::start(config(&db.path));
+    let c = Client::new(&server);
+    let id = c.submit(&endless_scene()).await;
+    wait_running_with_history(&c, &id).await;
+    let t0 = Instant::now();
+    server.shutdown();
+    assert!(
+        t0.elapsed() < Duration::from_secs(3),
+        "shutdown took {:?}",
+        t0.elapsed()
+    );
+
+    let mut cfg = config(&db.path);
+    cfg.workers = 0;
+    let server = Server::start(cfg);
+    let c = Client::new(&server);
+    let job = c.get("/v1/jobs/{id}", &[&id], "").await.json;
+    assert_eq!(job["status"], "queued", "{job}");
+    assert_eq!(job["attempts"], 0, "{job}");
+    assert_eq!(job["progress"]["step"], 0, "{job}");
+    let energy = c.get("/v1/jobs/{id}/energy", &[&id], "").await;
+    assert!(
+        energy.json["records"].as_array().unwrap().is_empty(),
+        "partial history removed: {}",
+        energy.text
+    );
+    server.shutdown();
+}
+
+#[tokio::test]
+async fn a_crashed_server_leaves_a_job_that_the_next_one_finishes_with_clean_history() {
+    let db = TempDb::new();
+    let scene = scene_taking(1.0);
+    let server = Server::start(config(&db.path));
+    let c = Client::new(&server);
+    let id = c.submit(&scene).await;
+    wait_running_with_history(&c, &id).await;
+    let partial = c.get("/v1/jobs/{id}/energy", &[&id], "limit=100000").await;
+    assert!(!partial.json["records"].as_array().unwrap().is_empty());
+    server.crash();
+
+    let server = Server::start(config(&db.path));
+    let c = Client::new(&server);
+    let job = c.wait_finished(&id, Duration::from_secs(60)).await;
+    assert_eq!(job["status"], "done", "{job}");
+    assert_eq!(
+        job["attempts"], 2,
+        "one interrupted attempt, one that finished: {job}"
+    );
+    let series = records(&c.all_energy(&id, 100_000).await);
+    assert_clean_series(&series);
+    let expected = in_process(&scene);
+    assert_eq!(
+        series.len(),
+        expected.energy.len(),
+        "no record lost or duplicated"
+    );
+    assert_eq!(series, expected.energy);
+    let blocks = c.get("/v1/jobs/{id}/blocks", &[&id], "").await;
+    let b1 = &blocks.json["blocks"][1];
+    assert_eq!(
+        b1["displacement"][0].as_f64().unwrap().to_bits(),
+        expected.blocks[1].displacement[0].to_bits()
+    );
+    server.shutdown();
+}

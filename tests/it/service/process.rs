@@ -1,0 +1,166 @@
+//! The real binary: `slopedem serve` stops cleanly on SIGTERM (running job requeued, exit 0),
+//! and after `kill -9` the next server finishes the job with clean history.
+
+use super::faults::{endless_scene, scene_taking};
+use super::harness::{config, Client, Server, TempDb};
+use slopedem::analysis::{run, NoObserver, RunOptions};
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A `slopedem serve` child process, killed if the test ends early.
+struct ServeProcess {
+    child: Child,
+    url: String,
+}
+
+impl ServeProcess {
+    fn start(db: &Path) -> ServeProcess {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_slopedem"))
+            .args([
+                "serve",
+                "--bind",
+                "127.0.0.1:0",
+                "--workers",
+                "1",
+                "--threads",
+                "1",
+                "--db",
+            ])
+            .arg(db)
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("slopedem serve starts");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().expect("stdout"))
+            .read_line(&mut line)
+            .expect("a line");
+        let url = line
+            .trim()
+            .strip_prefix("slopedem listening on ")
+            .unwrap_or_else(|| panic!("{line:?}"))
+            .to_string();
+        ServeProcess { child, url }
+    }
+
+    fn signal(&self, sig: &str) {
+        let status = Command::new("kill")
+            .args([sig, &self.child.id().to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(status.success());
+    }
+
+    fn wait(&mut self, timeout: Duration) -> std::process::ExitStatus {
+        let t0 = Instant::now();
+        loop {
+            if let Some(status) = self.child.try_wait().expect("try_wait") {
+                return status;
+            }
+            assert!(
+                t0.elapsed() < timeout,
+                "slopedem serve did not exit within {timeout:?}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for ServeProcess {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+async fn wait_running_with_history(c: &Client, id: &str) {
+    c.wait_for(id, Duration::from_secs(30), |j| {
+        j["status"] == "running" && j["progress"]["step"].as_u64() > Some(0)
+    })
+    .await;
+    let t0 = Instant::now();
+    while c.get("/v1/jobs/{id}/energy", &[id], "limit=1").await.json["records"]
+        .as_array()
+        .unwrap()
+        .is_empty()
+    {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "no energy history appeared"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+#[tokio::test]
+async fn sigterm_requeues_the_running_job_and_exits_zero() {
+    let db = TempDb::new();
+    let mut serve = ServeProcess::start(&db.path);
+    let c = Client::for_url(&serve.url);
+    assert_eq!(c.get("/healthz", &[], "").await.status, 200);
+    let id = c.submit(&endless_scene()).await;
+    wait_running_with_history(&c, &id).await;
+    serve.signal("-TERM");
+    let status = serve.wait(Duration::from_secs(5));
+    assert!(status.success(), "exit status {status}");
+
+    let mut cfg = config(&db.path);
+    cfg.workers = 0;
+    let server = Server::start(cfg);
+    let c = Client::new(&server);
+    let job = c.get("/v1/jobs/{id}", &[&id], "").await.json;
+    assert_eq!(
+        (job["status"].as_str(), job["attempts"].as_u64()),
+        (Some("queued"), Some(0)),
+        "{job}"
+    );
+    assert!(
+        c.get("/v1/jobs/{id}/energy", &[&id], "").await.json["records"]
+            .as_array()
+            .unwrap()
+            .is_empty()
+    );
+    server.shutdown();
+}
+
+#[tokio::test]
+async fn after_kill_9_the_next_server_finishes_the_job_with_clean_history() {
+    let db = TempDb::new();
+    let scene = scene_taking(1.0);
+    let mut serve = ServeProcess::start(&db.path);
+    let c = Client::for_url(&serve.url);
+    let id = c.submit(&scene).await;
+    wait_running_with_history(&c, &id).await;
+    serve.signal("-KILL");
+    serve.wait(Duration::from_secs(5));
+
+    let server = Server::start(config(&db.path));
+    let c = Client::new(&server);
+    let job = c.wait_finished(&id, Duration::from_secs(60)).await;
+    assert_eq!(
+        (job["status"].as_str(), job["attempts"].as_u64()),
+        (Some("done"), Some(2)),
+        "{job}"
+    );
+    let got: Vec<slopedem::result::EnergyRecord> = c
+        .all_energy(&id, 100_000)
+        .await
+        .into_iter()
+        .map(|r| serde_json::from_value(r).unwrap())
+        .collect();
+    let parsed = slopedem::scene::parse_scene(&scene).unwrap();
+    let expected = run(
+        &parsed,
+        &RunOptions {
+            threads: Some(1),
+            max_wall_seconds: None,
+        },
+        &mut NoObserver,
+    )
+    .unwrap();
+    assert_eq!(got, expected.energy, "the history is the run's, once");
+    server.shutdown();
+}

@@ -1,0 +1,274 @@
+//! The store on its own (a temp-file SQLite database): claims, fencing, recovery, attempts,
+//! and that a reader never sees half a batch.
+
+use super::harness::{TempDb, SLIDING_BLOCK};
+use slopedem::result::EnergyRecord;
+use slopedem::service::store::{
+    EnergyQuery, Finish, JobProgress, JobStatus, JobStore, LeaseState, NewJob, ProgressBatch,
+    Requeued, SlideTransition, SqliteStore, Submitted, MAX_ATTEMPTS,
+};
+use std::sync::Arc;
+use uuid::Uuid;
+
+fn new_job(key: Option<&str>) -> NewJob {
+    NewJob {
+        id: Uuid::now_v7(),
+        label: "t".into(),
+        scene: SLIDING_BLOCK.into(),
+        scene_hash: "h".into(),
+        body_hash: "b".into(),
+        idempotency_key: key.map(str::to_string),
+        solver_version: "test".into(),
+    }
+}
+
+fn record(step: u64) -> EnergyRecord {
+    EnergyRecord {
+        step,
+        time: step as f64 * 1e-4,
+        kinetic: if step == 0 { -0.0 } else { step as f64 },
+        kinetic_nonsliding: 0.0,
+        sliding_blocks: 0,
+    }
+}
+
+fn batch(steps: std::ops::Range<u64>) -> ProgressBatch {
+    ProgressBatch {
+        energy: steps.clone().map(|s| (0, record(s))).collect(),
+        slide_flags: Vec::new(),
+        progress: JobProgress {
+            trial: 0,
+            step: steps.end,
+            time: 0.0,
+            kinetic: 0.0,
+        },
+    }
+}
+
+async fn energy_count(store: &SqliteStore, id: Uuid) -> usize {
+    store
+        .energy(
+            id,
+            EnergyQuery {
+                trial: 0,
+                from_step: 0,
+                to_step: None,
+                limit: 1_000_000,
+            },
+        )
+        .await
+        .unwrap()
+        .len()
+}
+
+#[tokio::test]
+async fn a_job_interrupted_three_times_stays_failed_and_partial_rows_go_with_each_requeue() {
+    let db = TempDb::new();
+    let store = SqliteStore::open(&db.path).await.unwrap();
+    let Submitted::Created(job) = store.submit(new_job(None)).await.unwrap() else {
+        panic!("created")
+    };
+    for attempt in 1..=MAX_ATTEMPTS {
+        let claimed = store.claim_next().await.unwrap().expect("claimable");
+        assert_eq!(claimed.lease.attempt, attempt);
+        assert!(
+            store.claim_next().await.unwrap().is_none(),
+            "one job, one claim"
+        );
+        let state = store
+            .record_progress(&claimed.lease, &batch(0..10))
+            .await
+            .unwrap();
+        assert_eq!(
+            state,
+            LeaseState::Held {
+                cancel_requested: false
+            }
+        );
+        assert_eq!(energy_count(&store, job.id).await, 10);
+        // The server "crashes" here; the next start recovers.
+        let recovery = store.recover_interrupted().await.unwrap();
+        let now = store.job(job.id).await.unwrap().unwrap();
+        if attempt < MAX_ATTEMPTS {
+            assert_eq!(
+                energy_count(&store, job.id).await,
+                0,
+                "partial history removed with the requeue"
+            );
+            assert_eq!(recovery.requeued, vec![job.id]);
+            assert_eq!(now.status, JobStatus::Queued);
+        } else {
+            assert_eq!(recovery.failed, vec![job.id]);
+            assert_eq!(now.status, JobStatus::Failed);
+            assert!(
+                now.error.as_deref().unwrap().contains("3 times"),
+                "{:?}",
+                now.error
+            );
+            assert_eq!(
+                energy_count(&store, job.id).await,
+                10,
+                "the last attempt's history is kept"
+            );
+        }
+        // The lease of the interrupted attempt is dead.
+        let stale = store
+            .record_progress(&claimed.lease, &batch(10..20))
+            .await
+            .unwrap();
+        assert_eq!(stale, LeaseState::Lost);
+        assert_eq!(
+            store
+                .finish(&claimed.lease, Finish::Failed("late"))
+                .await
+                .unwrap(),
+            None
+        );
+    }
+    assert!(
+        store.claim_next().await.unwrap().is_none(),
+        "a failed job is not claimed again"
+    );
+    assert_eq!(
+        store.recover_interrupted().await.unwrap(),
+        Default::default()
+    );
+}
+
+#[tokio::test]
+async fn requeue_after_a_store_error_counts_and_after_shutdown_does_not() {
+    let db = TempDb::new();
+    let store = SqliteStore::open(&db.path).await.unwrap();
+    let Submitted::Created(job) = store.submit(new_job(Some("k"))).await.unwrap() else {
+        panic!()
+    };
+    let c = store.claim_next().await.unwrap().unwrap();
+    assert_eq!(
+        store.requeue(&c.lease, false, "shutdown").await.unwrap(),
+        Requeued::Queued
+    );
+    assert_eq!(store.job(job.id).await.unwrap().unwrap().attempts, 0);
+    for _ in 0..MAX_ATTEMPTS - 1 {
+        let c = store.claim_next().await.unwrap().unwrap();
+        assert_eq!(
+            store.requeue(&c.lease, true, "disk full").await.unwrap(),
+            Requeued::Queued
+        );
+    }
+    let c = store.claim_next().await.unwrap().unwrap();
+    assert_eq!(
+        store.requeue(&c.lease, true, "disk full").await.unwrap(),
+        Requeued::Failed
+    );
+    let failed = store.job(job.id).await.unwrap().unwrap();
+    assert_eq!(failed.status, JobStatus::Failed);
+    assert!(failed
+        .error
+        .unwrap()
+        .starts_with("disk full (attempt 3 of 3"));
+    // Idempotent submission still finds it.
+    assert!(
+        matches!(store.submit(new_job(Some("k"))).await.unwrap(), Submitted::Existing(j) if j.id == job.id)
+    );
+}
+
+#[tokio::test]
+async fn two_stores_claiming_at_once_never_share_a_job() {
+    let db = TempDb::new();
+    let a = Arc::new(SqliteStore::open(&db.path).await.unwrap());
+    let b = Arc::new(SqliteStore::open(&db.path).await.unwrap());
+    for _ in 0..40 {
+        a.submit(new_job(None)).await.unwrap();
+    }
+    let mut tasks = Vec::new();
+    for s in [a.clone(), b.clone(), a.clone(), b.clone()] {
+        tasks.push(tokio::spawn(async move {
+            let mut got = Vec::new();
+            while let Some(c) = s.claim_next().await.unwrap() {
+                got.push(c.lease.id);
+            }
+            got
+        }));
+    }
+    let mut all = Vec::new();
+    for t in tasks {
+        all.extend(t.await.unwrap());
+    }
+    let n = all.len();
+    all.sort();
+    all.dedup();
+    assert_eq!((n, all.len()), (40, 40));
+}
+
+#[tokio::test]
+async fn readers_never_see_half_a_batch_and_floats_round_trip_exactly() {
+    let db = TempDb::new();
+    let store = Arc::new(SqliteStore::open(&db.path).await.unwrap());
+    let Submitted::Created(job) = store.submit(new_job(None)).await.unwrap() else {
+        panic!()
+    };
+    let c = store.claim_next().await.unwrap().unwrap();
+    const BATCH: u64 = 700;
+    const BATCHES: u64 = 30;
+    let writer = {
+        let store = store.clone();
+        tokio::spawn(async move {
+            for i in 0..BATCHES {
+                let mut b = batch(i * BATCH..(i + 1) * BATCH);
+                b.slide_flags.push(SlideTransition {
+                    trial: 0,
+                    step: i * BATCH,
+                    block_index: 1,
+                    block_id: "b1".into(),
+                    sliding: i % 2 == 0,
+                });
+                store.record_progress(&c.lease, &b).await.unwrap();
+            }
+        })
+    };
+    let mut observations = 0;
+    while !writer.is_finished() {
+        let n = energy_count(&store, job.id).await as u64;
+        assert_eq!(n % BATCH, 0, "a reader saw {n} records: half a batch");
+        let p = store.job(job.id).await.unwrap().unwrap().progress.step;
+        assert!(p >= n, "progress {p} behind the stored records {n}");
+        observations += 1;
+    }
+    writer.await.unwrap();
+    assert!(observations > 1);
+    let all = store
+        .energy(
+            job.id,
+            EnergyQuery {
+                trial: 0,
+                from_step: 0,
+                to_step: None,
+                limit: 100_000,
+            },
+        )
+        .await
+        .unwrap();
+    assert_eq!(all.len() as u64, BATCH * BATCHES);
+    assert!(all
+        .iter()
+        .all(|r| *r == record(r.step) && r.time.to_bits() == record(r.step).time.to_bits()));
+    assert_eq!(
+        all[0].kinetic.to_bits(),
+        (-0.0f64).to_bits(),
+        "-0.0 keeps its sign"
+    );
+
+    // The flag at any step is the last transition at or before it.
+    let ids = vec!["base".to_string(), "b1".to_string()];
+    for (step, want) in [
+        (0, true),
+        (BATCH - 1, true),
+        (BATCH, false),
+        (2 * BATCH + 5, true),
+    ] {
+        let flags = store.slide_flags_at(job.id, 0, step, &ids).await.unwrap();
+        assert_eq!(flags.len(), 2);
+        assert!(!flags[0].sliding);
+        assert_eq!(flags[1].sliding, want, "step {step}");
+    }
+}
