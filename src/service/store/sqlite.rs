@@ -57,7 +57,8 @@ impl SqliteStore {
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Normal)
             .busy_timeout(BUSY_TIMEOUT)
-            .foreign_keys(true);
+            .foreign_keys(true)
+            .row_buffer_size(4096);
         let pool = SqlitePoolOptions::new()
             .max_connections(8)
             .min_connections(1)
@@ -399,7 +400,7 @@ impl SqliteStore {
             Some(s) => to_i64(s, "to_step")?,
             None => i64::MAX,
         };
-        let rows = sqlx::query(
+        let rows: Vec<(i64, f64, f64, f64, i64)> = sqlx::query_as(
             "SELECT step, time, kinetic, kinetic_nonsliding, sliding_blocks FROM energy \
              WHERE job = (SELECT seq FROM jobs WHERE id = ?1) AND trial = ?2 AND step >= ?3 AND step <= ?4 \
              ORDER BY step LIMIT ?5",
@@ -411,14 +412,14 @@ impl SqliteStore {
         .bind(i64::from(q.limit))
         .fetch_all(&self.pool)
         .await?;
-        rows.iter()
-            .map(|r| {
+        rows.into_iter()
+            .map(|(step, time, kinetic, kinetic_nonsliding, sliding)| {
                 Ok(EnergyRecord {
-                    step: to_u64(r.try_get("step")?, "step")?,
-                    time: r.try_get("time")?,
-                    kinetic: r.try_get("kinetic")?,
-                    kinetic_nonsliding: r.try_get("kinetic_nonsliding")?,
-                    sliding_blocks: to_u32(r.try_get("sliding_blocks")?, "sliding_blocks")?,
+                    step: to_u64(step, "step")?,
+                    time,
+                    kinetic,
+                    kinetic_nonsliding,
+                    sliding_blocks: to_u32(sliding, "sliding_blocks")?,
                 })
             })
             .collect()

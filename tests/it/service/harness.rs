@@ -181,6 +181,19 @@ impl Spec {
         self.resolve(r)
     }
 
+    /// Checks that a body is an `Error` document.
+    pub fn check_error(&self, body: &str) {
+        let mut root = serde_json::json!({"$ref": "#/components/schemas/Error"});
+        root["components"] = self.doc["components"].clone();
+        let validator = jsonschema::draft202012::new(&root).expect("Error schema compiles");
+        let instance: Value =
+            serde_json::from_str(body).unwrap_or_else(|e| panic!("not JSON ({e}): {body}"));
+        assert!(
+            validator.is_valid(&instance),
+            "not an Error document: {body}"
+        );
+    }
+
     /// Checks a response body against the schema openapi.yaml gives for it.
     pub fn check(&self, method: &str, template: &str, status: u16, content_type: &str, body: &str) {
         let response = self.response(method, template, status);
@@ -315,8 +328,14 @@ impl Client {
             .and_then(|v| v.to_str().ok())
             .unwrap_or("")
             .to_string();
-        if spec().doc["paths"].get(template).is_some() {
+        let documented = spec().doc["paths"]
+            .get(template)
+            .and_then(|p| p.get(method.to_ascii_lowercase()));
+        if documented.is_some() {
             spec().check(method, template, status, &content_type, &text);
+        } else {
+            // Undocumented routes and methods answer in the error shape.
+            spec().check_error(&text);
         }
         let json = serde_json::from_str(&text).unwrap_or(Value::Null);
         Reply {
