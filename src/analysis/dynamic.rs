@@ -13,6 +13,12 @@ use std::time::Instant;
 /// is still finite.
 const MAX_CHECK_INTERVAL: u64 = 16;
 
+/// A run has diverged when its mechanical energy plus the work dissipated by slip exceeds
+/// the energy put in (initial motion and overlaps, gravity's work) by more than this share of
+/// all the energy that has been in play. A stable leapfrog run conserves that balance to
+/// O((ω·Δt)²); an unstable mode grows geometrically and crosses it within a few checks.
+const DIVERGENCE_SHARE: f64 = 0.2;
+
 /// How blocks are flagged sliding (reported in `diagnostics.settings.sliding_rule`).
 pub const SLIDING_RULE: &str = "a free block is flagged sliding at a record step when, on at least one of its contact faces, every loaded lumped point (closed, |normal gap| > 1e-9·sqrt(face area)) is at its Mohr-Coulomb limit and at least one is loaded; flags are re-evaluated at every record step";
 
@@ -132,11 +138,15 @@ pub fn step_loop(
     let ek0 = initial_kinetic(&built.model);
     let e_scale = energy_scale(&built.model, built.length_scale);
     let budget0 = ek0 + built.initial_elastic_energy;
+    for d in built.model.contacts.dissipated.iter_mut() {
+        *d = 0.0;
+    }
 
     let mut energy = Vec::new();
     let mut flags = vec![false; n_free];
     let mut first_sliding: Vec<Option<u64>> = vec![None; built.ids.len()];
     let mut peak = 0.0f64;
+    let mut in_play = 0.0f64;
     let mut prev_record_ek: Option<f64> = None;
     let mut last_kinetic = ek0;
     let mut end: Option<RunEnd> = None;
@@ -145,16 +155,21 @@ pub fn step_loop(
         let last = n == n_steps;
         let record = last || n % record_every == 0;
         let check = record || n % check_every == 0;
-        let mode = StepMode { save: check, energy: check, track: record };
+        let mode = StepMode { save: check, energy: check, track: check };
         stepper.forces_and_kick(&mut built.model, n == 0, mode);
         let time = n as f64 * dt;
         if check {
             let b = &built.model.blocks;
             let ek: f64 = b.kinetic.iter().sum();
+            let elastic: f64 = built.model.contacts.elastic.iter().sum();
+            let dissipated: f64 = built.model.contacts.dissipated.iter().sum();
             let work = gravity_work(&built.model);
-            let budget = budget0 + work;
-            if !ek.is_finite() || ek > 2.0 * budget + 1e-9 * e_scale {
-                let reason = divergence_reason(&built, n, time, ek, budget);
+            // Mechanical energy plus what friction took must not exceed what was put in
+            // (initial motion and overlaps) beyond a share of the energy in play.
+            let gained = ek + elastic + dissipated - work - budget0;
+            in_play = in_play.max(ek + elastic + dissipated + work.abs()).max(budget0);
+            if !(ek.is_finite() && elastic.is_finite()) || gained > DIVERGENCE_SHARE * in_play + 1e-9 * e_scale {
+                let reason = divergence_reason(&built, n, time, ek, gained, in_play);
                 end = Some(RunEnd { outcome: Outcome::Diverged, stop_reason: reason, steps: n });
             }
             peak = peak.max(if ek.is_finite() { ek } else { 0.0 });
@@ -284,7 +299,7 @@ fn energy_scale(m: &Model, length: f64) -> f64 {
     s.max(1e-300)
 }
 
-fn divergence_reason(built: &Built, n: u64, time: f64, ek: f64, budget: f64) -> String {
+fn divergence_reason(built: &Built, n: u64, time: f64, ek: f64, gained: f64, in_play: f64) -> String {
     let b = &built.model.blocks;
     let mut worst = 0usize;
     let mut worst_e = f64::NEG_INFINITY;
@@ -300,11 +315,12 @@ fn divergence_reason(built: &Built, n: u64, time: f64, ek: f64, budget: f64) -> 
         }
     }
     let id = &built.ids[built.scene_of(worst)];
-    if !ek.is_finite() {
+    if !ek.is_finite() || !gained.is_finite() {
         format!("diverged at step {n} (t = {time:.6e} s): non-finite state in block \"{id}\"")
     } else {
         format!(
-            "diverged at step {n} (t = {time:.6e} s): kinetic energy {ek:.4e} J exceeds twice what gravity and the initial state could supply ({budget:.4e} J); fastest-growing block \"{id}\""
+            "diverged at step {n} (t = {time:.6e} s): {gained:.4e} J of energy appeared without a source ({:.0}% of the {in_play:.4e} J in play; kinetic {ek:.4e} J); fastest block \"{id}\"",
+            100.0 * gained / in_play.max(1e-300)
         )
     }
 }

@@ -34,6 +34,8 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
     let moment_a = SharedMut::new(&mut c.moment_a);
     let moment_b = SharedMut::new(&mut c.moment_b);
     let slipping = SharedMut::new(&mut c.slipping);
+    let elastic = SharedMut::new(&mut c.elastic);
+    let dissipated = SharedMut::new(&mut c.dissipated);
     let shear = SharedMut::new(&mut lp.shear);
     let cohesion = SharedMut::new(&mut lp.cohesion);
     let tension = SharedMut::new(&mut lp.tension);
@@ -47,8 +49,15 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
         let (l0, l1) = (lp_start[c0] as usize, lp_start[c1] as usize);
         // SAFETY: chunks are disjoint contact ranges, and their LP ranges are disjoint too
         // (lp_start is increasing); each task touches only its own ranges.
-        let (force, moment_a, moment_b, slipping) = unsafe {
-            (moment_range(&force, c0, c1), moment_range(&moment_a, c0, c1), moment_range(&moment_b, c0, c1), slipping.range(c0, c1))
+        let (force, moment_a, moment_b, slipping, elastic, dissipated) = unsafe {
+            (
+                moment_range(&force, c0, c1),
+                moment_range(&moment_a, c0, c1),
+                moment_range(&moment_b, c0, c1),
+                slipping.range(c0, c1),
+                elastic.range(c0, c1),
+                dissipated.range(c0, c1),
+            )
         };
         let shear = unsafe { shear.range(l0, l1) };
         let (cohesion, tension) = if COH {
@@ -66,6 +75,8 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
             let mut m_a = [0.0; 3];
             let mut m_b = [0.0; 3];
             let (mut n_loaded, mut n_slip) = (0u32, 0u32);
+            let mut e_el = 0.0;
+            let mut diss = 0.0;
             for l in lp_start[ci] as usize..lp_start[ci + 1] as usize {
                 let j = l - l0;
                 let (arm_a, arm_b) = if ROT {
@@ -110,7 +121,12 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
                 let fs2 = dot(fs, fs);
                 let slip = fs2 > limit * limit;
                 if slip {
-                    fs = if fs2 > 0.0 { scale(fs, limit / fs2.sqrt()) } else { fs };
+                    let mag = fs2.sqrt();
+                    // Work of the plastic slip (|F_trial| − limit)/ks at the limit force.
+                    if ks[l] > 0.0 {
+                        diss += limit * (mag - limit) / ks[l];
+                    }
+                    fs = scale(fs, limit / mag);
                     if COH {
                         cohesion[j] = 0.0;
                         tension[j] = 0.0;
@@ -134,6 +150,10 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
                     f = add(scale(n, fn_d), fs_d);
                 }
                 if TRACK {
+                    e_el += 0.5 * fn_el * delta;
+                    if ks[l] > 0.0 {
+                        e_el += 0.5 * dot(fs, fs) / ks[l];
+                    }
                     let loaded = delta.abs() > loaded_gap[ci];
                     n_loaded += loaded as u32;
                     n_slip += (loaded && slip) as u32;
@@ -150,8 +170,12 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
                 moment_a[o] = m_a;
                 moment_b[o] = m_b;
             }
+            if diss > 0.0 {
+                dissipated[o] += diss;
+            }
             if TRACK {
                 slipping[o] = (n_loaded > 0 && n_slip == n_loaded) as u8;
+                elastic[o] = e_el;
             }
         }
     });

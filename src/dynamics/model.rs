@@ -76,6 +76,10 @@ pub struct Contacts {
     pub slipping: Vec<u8>,
     /// Joint index of each contact (into the model's joint names).
     pub joint: Vec<u32>,
+    /// Output on tracking steps: elastic energy stored in the contact's springs, J.
+    pub elastic: Vec<f64>,
+    /// Running total of the work dissipated by Mohr–Coulomb slip at the contact, J.
+    pub dissipated: Vec<f64>,
 }
 
 /// Per-lumped-point data (structure of arrays).

@@ -223,6 +223,8 @@ pub fn build_from_blocks(
     contacts.moment_a = vec![[0.0; 3]; nc];
     contacts.moment_b = vec![[0.0; 3]; nc];
     contacts.slipping = vec![0; nc];
+    contacts.elastic = vec![0.0; nc];
+    contacts.dissipated = vec![0.0; nc];
     if !any_strength {
         lps.cohesion.clear();
         lps.tension.clear();

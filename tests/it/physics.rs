@@ -99,8 +99,11 @@ fn frictionless_block_accelerates_at_g_sin_theta() {
     assert!(b.sliding);
 }
 
+/// A 2×2×0.5 m slab on 30°, φ 20°, cohesion c = tensile strength, contact damping 0.3. The slab
+/// is flat so that the overturning moment leaves every LP in compression (a cube's heel LP
+/// would be pulled open, losing its cohesion first: progressive failure of the LP model).
 fn cohesive_incline(c: f64) -> Value {
-    let mut v = incline(30.0, 20.0, 1.0, 1.0, 1e10, 5e9);
+    let mut v = incline(30.0, 20.0, 2.0, 0.5, 1e10, 5e9);
     v["joints"]["default"]["cohesion"] = json!(c);
     v["joints"]["default"]["tensile_strength"] = json!(c);
     v["control"]["damping"] = json!({"contact": 0.3});
@@ -110,21 +113,26 @@ fn cohesive_incline(c: f64) -> Value {
 #[test]
 fn cohesive_block_sticks_below_capacity_and_slides_frictionally_after_failure() {
     let th = 30f64.to_radians();
-    let w = 2600.0 * G; // 1 m³
-    // Cohesion at which the driving force equals c·A + friction (A = 1 m²).
-    let c_crit = w * (th.sin() - th.cos() * 20f64.to_radians().tan());
-    // Well above capacity (the sudden load overshoots the static shear): sticks.
-    let r = run_value(&cohesive_incline(3.0 * c_crit), None);
+    let (w, a) = (2600.0 * G * 2.0, 4.0); // 2 m³, 4 m²
+    let drive = w * th.sin();
+    let friction = w * th.cos() * 20f64.to_radians().tan();
+    // Cohesion for a capacity c·A + friction of `ratio` × the driving force.
+    let cohesion_for = |ratio: f64| (ratio * drive - friction) / a;
+    // Gravity is switched on at once, so the shear springs overshoot the static load by
+    // exp(−πζ/sqrt(1−ζ²)) = 37% at ζ = 0.3, and the least-compressed LP takes less friction:
+    // with capacity twice the driving force the slab sticks.
+    let r = run_value(&cohesive_incline(cohesion_for(2.0)), None);
     let b = block(&r, "b1");
-    println!("c = 3 c_crit: displacement {:.3e}", b.displacement[0]);
+    println!("capacity 2.0 x drive: displacement {:.3e}", b.displacement[0]);
     assert!(b.displacement[0].abs() < 1e-5);
     assert!(!b.sliding && b.first_sliding_step.is_none());
-    // Below capacity: fails, loses its cohesion, slides with the frictional acceleration.
-    let r = run_value(&cohesive_incline(0.5 * c_crit), None);
+    // Capacity below the driving force: it fails, loses its cohesion for good, and slides with
+    // the frictional acceleration g·(sin θ − tan φ·cos θ).
+    let r = run_value(&cohesive_incline(cohesion_for(0.8)), None);
     let b = block(&r, "b1");
     let exact = sliding_displacement(30.0, 20.0, r.time);
     let err = (b.displacement[0] - exact).abs() / exact;
-    println!("c = 0.5 c_crit: displacement {:.6} vs {exact:.6}, error {err:.3e}", b.displacement[0]);
+    println!("capacity 0.8 x drive: displacement {:.6} vs {exact:.6}, error {err:.3e}", b.displacement[0]);
     assert!(b.sliding);
     assert!(err < 0.01);
 }
@@ -152,13 +160,19 @@ fn four_regimes_of_a_block_on_an_incline() {
     assert!(rotation_angle(&topple) > 0.1, "topples");
     assert!(!block(&topple, "b1").sliding && block(&topple, "b1").first_sliding_step.is_none());
     assert!(rotation_angle(&both) > 0.1, "topples");
-    let first = block(&both, "b1").first_sliding_step.expect("its pivot slips");
-    // It topples first: at the step it is first flagged it has already turned.
+    // Slide and topple: it topples first and its pivot slips later. Only the start-up
+    // transient (gravity switched on at once, t < 0.1 s) makes the LPs slip early; after it,
+    // no record is flagged until the block has turned well over.
+    let flagged_after = |r: &ResultDoc, t0: f64| {
+        r.energy.iter().find(|e| e.time > t0 && e.sliding_blocks > 0).map(|e| e.time)
+    };
+    assert_eq!(flagged_after(&topple, 0.1), None, "pure toppling never slips");
+    let t_slip = flagged_after(&both, 0.1).expect("the pivot slips within 0.5 s");
     let mut early = incline(30.0, 20.0, 0.5, 2.0, 1e10, 5e9);
-    early["control"]["duration"] = json!(first as f64 * both.dt);
+    early["control"]["duration"] = json!(t_slip);
     let e = run_value(&early, None);
-    println!("slide+topple: first flagged at step {first}, rotation then {:.4}", rotation_angle(&e));
-    assert!(rotation_angle(&e) > 0.01, "rotation before the pivot slips: {}", rotation_angle(&e));
+    println!("slide+topple: pivot first slips at t = {t_slip:.3} s, rotation then {:.4} rad", rotation_angle(&e));
+    assert!(rotation_angle(&e) > 0.1, "turned before the pivot slips: {}", rotation_angle(&e));
 }
 
 #[test]
@@ -276,18 +290,20 @@ fn mass_damped_bounce_decays_as_exp_minus_zeta_omega_t() {
 
 #[test]
 fn fixed_dt_three_times_critical_diverges_with_a_finite_result() {
-    let probe = run_value(&incline(30.0, 20.0, 1.0, 1.0, 1e10, 5e9), None);
-    let crit = probe.critical_dt.unwrap();
-    let mut v = incline(30.0, 20.0, 1.0, 1.0, 1e10, 5e9);
-    v["control"]["dt"] = json!(3.0 * crit);
-    let r = run_value(&v, None);
-    println!("{}", r.stop_reason);
-    assert_eq!(r.outcome, Outcome::Diverged);
-    assert!(r.stop_reason.contains("step") && r.stop_reason.contains("\"b1\""));
-    assert!(r.diagnostics.warnings.iter().any(|w| w.contains("above the critical time step")));
-    assert!(r.is_finite());
-    // It stopped early, at the step it names, rather than running on into overflow.
-    assert!(r.steps < 10_000, "stopped at step {}", r.steps);
+    for theta in [0.0, 30.0] {
+        let probe = run_value(&incline(theta, 20.0, 1.0, 1.0, 1e10, 5e9), None);
+        let crit = probe.critical_dt.unwrap();
+        let mut v = incline(theta, 20.0, 1.0, 1.0, 1e10, 5e9);
+        v["control"]["dt"] = json!(3.0 * crit);
+        let r = run_value(&v, None);
+        println!("theta {theta}: {}", r.stop_reason);
+        assert_eq!(r.outcome, Outcome::Diverged);
+        assert!(r.stop_reason.contains("step") && r.stop_reason.contains("\"b1\""));
+        assert!(r.diagnostics.warnings.iter().any(|w| w.contains("above the critical time step")));
+        assert!(r.is_finite());
+        // It stopped early, at the step it names, rather than running on into overflow.
+        assert!(r.steps < 1000, "stopped at step {}", r.steps);
+    }
 }
 
 fn rot_matrix(rv: [f64; 3]) -> nalgebra::Matrix3<f64> {
