@@ -11,13 +11,18 @@ fn contact_kernel(c: &mut Criterion) {
     let p = prepare(&scene).expect("grid scene sets up");
     let mut model = p.built.model;
     let stepper = Stepper::new(&model, p.built.plan, p.dt);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let lps = model.n_lps();
     let mut group = c.benchmark_group(format!("grid10_{lps}_lps"));
     group.bench_function("forces_and_kick_1thread", |b| {
         pool.install(|| b.iter(|| stepper.forces_and_kick(&mut model, false, StepMode::default())))
     });
-    group.bench_function("drift_1thread", |b| pool.install(|| b.iter(|| stepper.drift(&mut model))));
+    group.bench_function("drift_1thread", |b| {
+        pool.install(|| b.iter(|| stepper.drift(&mut model)))
+    });
     group.finish();
 }
 

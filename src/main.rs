@@ -8,7 +8,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "slopedem", version, about = "Face-to-face rigid block DEM for rock slopes")]
+#[command(
+    name = "slopedem",
+    version,
+    about = "Face-to-face rigid block DEM for rock slopes"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -72,18 +76,22 @@ fn run(args: RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let options = slopedem::analysis::RunOptions { threads: args.threads, max_wall_seconds: None };
-    let result = match slopedem::analysis::run(&scene, &options, &mut slopedem::analysis::NoObserver) {
-        Ok(r) => r,
-        Err(slopedem::analysis::RunError::Scene(e)) => {
-            eprintln!("slopedem run: scene rejected: {e}");
-            return ExitCode::from(2);
-        }
-        Err(e) => {
-            eprintln!("slopedem run: {e}");
-            return ExitCode::FAILURE;
-        }
+    let options = slopedem::analysis::RunOptions {
+        threads: args.threads,
+        max_wall_seconds: None,
     };
+    let result =
+        match slopedem::analysis::run(&scene, &options, &mut slopedem::analysis::NoObserver) {
+            Ok(r) => r,
+            Err(slopedem::analysis::RunError::Scene(e)) => {
+                eprintln!("slopedem run: scene rejected: {e}");
+                return ExitCode::from(2);
+            }
+            Err(e) => {
+                eprintln!("slopedem run: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
     let json = serde_json::to_string_pretty(&result).expect("result serialises");
     match args.out {
         Some(path) => {

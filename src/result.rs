@@ -223,10 +223,18 @@ impl ResultDoc {
         }
         // serde_json refuses non-finite floats (serialises them as null), so check the raw
         // fields that could carry them too.
-        let raw_ok = [self.time, self.dt, self.critical_dt.unwrap_or(0.0), self.wall_seconds]
-            .iter()
-            .all(|x| x.is_finite())
-            && self.energy.iter().all(|e| e.kinetic.is_finite() && e.kinetic_nonsliding.is_finite())
+        let raw_ok = [
+            self.time,
+            self.dt,
+            self.critical_dt.unwrap_or(0.0),
+            self.wall_seconds,
+        ]
+        .iter()
+        .all(|x| x.is_finite())
+            && self
+                .energy
+                .iter()
+                .all(|e| e.kinetic.is_finite() && e.kinetic_nonsliding.is_finite())
             && self.blocks.iter().all(|b| {
                 b.displacement
                     .iter()

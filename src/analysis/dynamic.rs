@@ -3,7 +3,9 @@
 
 use super::{Control, Observer, Progress, RunError, RunOptions};
 use crate::dynamics::{frequency_bound, v3, Built, Model, StepMode, Stepper, TimeStepBound};
-use crate::result::{BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings};
+use crate::result::{
+    BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings,
+};
 use crate::scene::{Scene, StopMode};
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -102,16 +104,34 @@ pub fn prepare(scene: &Scene) -> Result<Prepared, RunError> {
         }
     };
     built.set_time_step(c.damping.mass, dt);
-    Ok(Prepared { built, bound, dt, warnings, setup_seconds: t0.elapsed().as_secs_f64() })
+    Ok(Prepared {
+        built,
+        bound,
+        dt,
+        warnings,
+        setup_seconds: t0.elapsed().as_secs_f64(),
+    })
 }
 
 /// Runs a dynamic analysis: set-up, the step loop, the result document.
-pub fn run_dynamic(scene: &Scene, options: &RunOptions, observer: &mut dyn Observer) -> Result<ResultDoc, RunError> {
+pub fn run_dynamic(
+    scene: &Scene,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
     let p = prepare(scene)?;
     let run = step_loop(scene, p.built, p.dt, options, observer, 0, t0)?;
     let wall_seconds = t0.elapsed().as_secs_f64();
-    Ok(result_document(scene, run, &p.bound, p.dt, p.warnings, p.setup_seconds, wall_seconds))
+    Ok(result_document(
+        scene,
+        run,
+        &p.bound,
+        p.dt,
+        p.warnings,
+        p.setup_seconds,
+        wall_seconds,
+    ))
 }
 
 /// The step loop proper. `trial` tags observer calls (0 for a dynamic run).
@@ -129,7 +149,9 @@ pub fn step_loop(
     let n_free = built.model.blocks.n_free;
     let record_every = c.record_every;
     let check_every = record_every.min(MAX_CHECK_INTERVAL);
-    let n_steps = c.max_steps.min(((c.duration / dt) - 1e-9).ceil().max(1.0) as u64);
+    let n_steps = c
+        .max_steps
+        .min(((c.duration / dt) - 1e-9).ceil().max(1.0) as u64);
     let wall_limit = match (options.max_wall_seconds, c.max_wall_seconds) {
         (Some(a), Some(b)) => Some(a.min(b)),
         (a, b) => a.or(b),
@@ -155,7 +177,12 @@ pub fn step_loop(
         let last = n == n_steps;
         let record = last || n % record_every == 0;
         let check = record || n % check_every == 0;
-        let mode = StepMode { save: check, energy: check, track: check };
+        let mode = StepMode {
+            save: check,
+            energy: check,
+            track: check,
+            drift: !check,
+        };
         stepper.forces_and_kick(&mut built.model, n == 0, mode);
         let time = n as f64 * dt;
         if check {
@@ -167,10 +194,18 @@ pub fn step_loop(
             // Mechanical energy plus what friction took must not exceed what was put in
             // (initial motion and overlaps) beyond a share of the energy in play.
             let gained = ek + elastic + dissipated - work - budget0;
-            in_play = in_play.max(ek + elastic + dissipated + work.abs()).max(budget0);
-            if !(ek.is_finite() && elastic.is_finite()) || gained > DIVERGENCE_SHARE * in_play + 1e-9 * e_scale {
+            in_play = in_play
+                .max(ek + elastic + dissipated + work.abs())
+                .max(budget0);
+            if !(ek.is_finite() && elastic.is_finite())
+                || gained > DIVERGENCE_SHARE * in_play + 1e-9 * e_scale
+            {
                 let reason = divergence_reason(&built, n, time, ek, gained, in_play);
-                end = Some(RunEnd { outcome: Outcome::Diverged, stop_reason: reason, steps: n });
+                end = Some(RunEnd {
+                    outcome: Outcome::Diverged,
+                    stop_reason: reason,
+                    steps: n,
+                });
             }
             peak = peak.max(if ek.is_finite() { ek } else { 0.0 });
             last_kinetic = if ek.is_finite() { ek } else { last_kinetic };
@@ -204,7 +239,9 @@ pub fn step_loop(
                 if n >= c.stop.min_steps && !last {
                     let met = match c.stop.mode {
                         StopMode::None => false,
-                        StopMode::NonslidingEnergy => rec.kinetic_nonsliding <= c.stop.tolerance * peak,
+                        StopMode::NonslidingEnergy => {
+                            rec.kinetic_nonsliding <= c.stop.tolerance * peak
+                        }
                         StopMode::RelativeChange => match prev_record_ek {
                             Some(p) if ek == 0.0 => p == 0.0,
                             Some(p) => ((ek - p) / ek).abs() < c.stop.epsilon,
@@ -212,7 +249,11 @@ pub fn step_loop(
                         },
                     };
                     if met {
-                        let outcome = if count > 0 { Outcome::Sliding } else { Outcome::Stable };
+                        let outcome = if count > 0 {
+                            Outcome::Sliding
+                        } else {
+                            Outcome::Stable
+                        };
                         let what = match c.stop.mode {
                             StopMode::NonslidingEnergy => format!(
                                 "E'k = {:.3e} J fell below {:e} x the peak kinetic energy {:.3e} J at step {n}",
@@ -228,21 +269,33 @@ pub fn step_loop(
                         } else {
                             what
                         };
-                        end = Some(RunEnd { outcome, stop_reason: reason, steps: n });
+                        end = Some(RunEnd {
+                            outcome,
+                            stop_reason: reason,
+                            steps: n,
+                        });
                     }
                 }
                 prev_record_ek = Some(ek);
             }
         }
         if end.is_none() && last {
-            let reason = if n_steps == c.max_steps && (n_steps as f64) * dt < c.duration * (1.0 - 1e-12) {
-                format!("max_steps = {} reached at t = {:.6} s", c.max_steps, time)
-            } else if c.stop.mode == StopMode::None {
-                format!("duration {} s reached (stop mode none)", c.duration)
-            } else {
-                format!("duration {} s reached before the stop criterion was met", c.duration)
-            };
-            end = Some(RunEnd { outcome: Outcome::Unconverged, stop_reason: reason, steps: n });
+            let reason =
+                if n_steps == c.max_steps && (n_steps as f64) * dt < c.duration * (1.0 - 1e-12) {
+                    format!("max_steps = {} reached at t = {:.6} s", c.max_steps, time)
+                } else if c.stop.mode == StopMode::None {
+                    format!("duration {} s reached (stop mode none)", c.duration)
+                } else {
+                    format!(
+                        "duration {} s reached before the stop criterion was met",
+                        c.duration
+                    )
+                };
+            end = Some(RunEnd {
+                outcome: Outcome::Unconverged,
+                stop_reason: reason,
+                steps: n,
+            });
         }
         if let Some(e) = end {
             stepper.synchronise(&mut built.model);
@@ -251,27 +304,49 @@ pub fn step_loop(
                 let b = &built.model.blocks;
                 let ek: f64 = b.kinetic.iter().sum();
                 if ek.is_finite() {
-                    let rec = EnergyRecord { step: n, time, kinetic: ek, kinetic_nonsliding: ek, sliding_blocks: 0 };
+                    let rec = EnergyRecord {
+                        step: n,
+                        time,
+                        kinetic: ek,
+                        kinetic_nonsliding: ek,
+                        sliding_blocks: 0,
+                    };
                     observer.on_energy(trial, &rec);
                     energy.push(rec);
                 }
             }
-            return Ok(Run { built, dt, energy, first_sliding, end: e, peak_kinetic: peak });
+            return Ok(Run {
+                built,
+                dt,
+                energy,
+                first_sliding,
+                end: e,
+                peak_kinetic: peak,
+            });
         }
-        stepper.drift(&mut built.model);
+        if check {
+            stepper.drift(&mut built.model);
+        }
         n += 1;
-        let progress = Progress { step: n, time: n as f64 * dt, kinetic: last_kinetic, trial };
+        let progress = Progress {
+            step: n,
+            time: n as f64 * dt,
+            kinetic: last_kinetic,
+            trial,
+        };
         if observer.on_step(&progress) == Control::Cancel {
             return Err(RunError::Cancelled { step: n });
         }
         if let Some(limit) = wall_limit {
             if n % check_every == 0 && t_start.elapsed().as_secs_f64() > limit {
-                return Err(RunError::WallTimeExceeded { limit_seconds: limit, step: n });
+                return Err(RunError::WallTimeExceeded {
+                    limit_seconds: limit,
+                    step: n,
+                });
             }
         }
     }
 }
-
 
 fn initial_kinetic(m: &Model) -> f64 {
     let b = &m.blocks;
@@ -288,18 +363,29 @@ fn initial_kinetic(m: &Model) -> f64 {
 /// Work done by gravity since the start, Σ m·g·(x − x0), J.
 fn gravity_work(m: &Model) -> f64 {
     let b = &m.blocks;
-    (0..b.n_free).map(|i| b.mass[i] * v3::dot(m.gravity, v3::sub(b.pos[i], b.pos0[i]))).sum()
+    (0..b.n_free)
+        .map(|i| b.mass[i] * v3::dot(m.gravity, v3::sub(b.pos[i], b.pos0[i])))
+        .sum()
 }
 
 /// An energy scale for "nothing should move" tolerances: Σ m·(|g|·L + |v0|²), J.
 fn energy_scale(m: &Model, length: f64) -> f64 {
     let b = &m.blocks;
     let g = v3::dot(m.gravity, m.gravity).sqrt();
-    let s: f64 = (0..b.n_free).map(|i| b.mass[i] * (g * length + v3::dot(b.vel[i], b.vel[i]))).sum();
+    let s: f64 = (0..b.n_free)
+        .map(|i| b.mass[i] * (g * length + v3::dot(b.vel[i], b.vel[i])))
+        .sum();
     s.max(1e-300)
 }
 
-fn divergence_reason(built: &Built, n: u64, time: f64, ek: f64, gained: f64, in_play: f64) -> String {
+fn divergence_reason(
+    built: &Built,
+    n: u64,
+    time: f64,
+    ek: f64,
+    gained: f64,
+    in_play: f64,
+) -> String {
     let b = &built.model.blocks;
     let mut worst = 0usize;
     let mut worst_e = f64::NEG_INFINITY;

@@ -38,7 +38,8 @@ pub trait Observer: Send {
     fn on_energy(&mut self, _trial: u32, _record: &EnergyRecord) {}
     /// Block `block` (index into the result's block list, id `id`) changed its sliding flag
     /// at `step`. Flags start false for every block at step 0.
-    fn on_slide_flag(&mut self, _trial: u32, _step: u64, _block: usize, _id: &str, _sliding: bool) {}
+    fn on_slide_flag(&mut self, _trial: u32, _step: u64, _block: usize, _id: &str, _sliding: bool) {
+    }
     /// Called after every step; return [`Control::Cancel`] to stop. Keep it cheap (it runs
     /// every step): rate-limit any I/O inside.
     fn on_step(&mut self, _progress: &Progress) -> Control {
@@ -85,12 +86,18 @@ pub enum RunError {
 }
 
 /// Runs a validated scene to its end and returns the result document.
-pub fn run(scene: &Scene, options: &RunOptions, observer: &mut dyn Observer) -> Result<ResultDoc, RunError> {
+pub fn run(
+    scene: &Scene,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<ResultDoc, RunError> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = options.threads {
         builder = builder.num_threads(t.max(1));
     }
-    let pool = builder.build().map_err(|e| RunError::ThreadPool(e.to_string()))?;
+    let pool = builder
+        .build()
+        .map_err(|e| RunError::ThreadPool(e.to_string()))?;
     pool.install(|| match scene.control.analysis {
         Analysis::Dynamic => dynamic::run_dynamic(scene, options, observer),
         Analysis::Fos => Err(RunError::Scene(SceneError::invalid(

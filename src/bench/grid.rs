@@ -89,8 +89,14 @@ pub fn grid_scene(nx: usize, ny: usize, nz: usize, steps: u64) -> Scene {
 
 /// Runs the grid benchmark and prints its JSON line.
 pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
-    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let threads = args.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     let line = pool.install(|| -> anyhow::Result<serde_json::Value> {
         let t0 = Instant::now();
         let scene = grid_scene(args.nx, args.ny, args.nz, args.steps);
@@ -105,7 +111,15 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
         let lps = p.built.model.n_lps();
         let plan = p.built.plan;
         let t1 = Instant::now();
-        let run = dynamic::step_loop(&scene, p.built, p.dt, &RunOptions::default(), &mut NoObserver, 0, t1)?;
+        let run = dynamic::step_loop(
+            &scene,
+            p.built,
+            p.dt,
+            &RunOptions::default(),
+            &mut NoObserver,
+            0,
+            t1,
+        )?;
         let step_seconds = t1.elapsed().as_secs_f64();
         let steps = run.end.steps;
         Ok(json!({
@@ -140,9 +154,18 @@ pub fn state_hash(m: &crate::dynamics::Model) -> String {
     let b = &m.blocks;
     let mut h = Sha256::new();
     for i in 0..b.n_free {
-        for x in b.pos[i].iter().chain(&b.quat[i]).chain(&b.vel[i]).chain(&b.ang_mom[i]) {
+        for x in b.pos[i]
+            .iter()
+            .chain(&b.quat[i])
+            .chain(&b.vel[i])
+            .chain(&b.ang_mom[i])
+        {
             h.update(x.to_bits().to_le_bytes());
         }
     }
-    h.finalize().iter().take(8).map(|b| format!("{b:02x}")).collect()
+    h.finalize()
+        .iter()
+        .take(8)
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }

@@ -21,7 +21,14 @@ pub enum Support {
 
 /// Classifies the support of a block with centroid `centroid` under gravity `g` on a contact
 /// polygon (counter-clockwise about `normal`) carrying `lps`.
-pub fn classify(polygon: &[Vec3], normal: Vec3, lps: &[LumpedPointGeom], rule: LpRule, centroid: Vec3, g: Vec3) -> Option<Support> {
+pub fn classify(
+    polygon: &[Vec3],
+    normal: Vec3,
+    lps: &[LumpedPointGeom],
+    rule: LpRule,
+    centroid: Vec3,
+    g: Vec3,
+) -> Option<Support> {
     let gn = g.dot(&normal);
     if gn.abs() < 1e-12 * g.norm() || polygon.len() < 3 {
         return None;
@@ -52,7 +59,11 @@ pub fn classify(polygon: &[Vec3], normal: Vec3, lps: &[LumpedPointGeom], rule: L
 }
 
 fn basis(n: Vec3) -> (Vec3, Vec3) {
-    let a = if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+    let a = if n.x.abs() < 0.9 {
+        Vec3::x()
+    } else {
+        Vec3::y()
+    };
     let u = n.cross(&a).normalize();
     (u, n.cross(&u))
 }

@@ -70,13 +70,25 @@ pub fn critical_damping(
 
 impl DampingMatrices {
     /// Builds the update matrices for time step `dt` (and dt/2 for the opening half step).
-    pub fn new(m: f64, inertia: &Matrix3<f64>, kt: &Matrix3<f64>, kr: &Matrix3<f64>, zeta: f64, dt: f64) -> Self {
+    pub fn new(
+        m: f64,
+        inertia: &Matrix3<f64>,
+        kt: &Matrix3<f64>,
+        kr: &Matrix3<f64>,
+        zeta: f64,
+        dt: f64,
+    ) -> Self {
         let (ct, cr) = critical_damping(m, inertia, kt, kr, zeta);
         let e = Matrix3::identity();
         let inv_i = inertia.try_inverse().unwrap_or_else(Matrix3::zeros);
         let trans = |h: f64| {
-            let lhs = (e * m + ct * (h / 2.0)).try_inverse().expect("M + hC/2 is positive definite");
-            (to_rows(&(lhs * (e * m - ct * (h / 2.0)))), to_rows(&(lhs * h)))
+            let lhs = (e * m + ct * (h / 2.0))
+                .try_inverse()
+                .expect("M + hC/2 is positive definite");
+            (
+                to_rows(&(lhs * (e * m - ct * (h / 2.0)))),
+                to_rows(&(lhs * h)),
+            )
         };
         let rot = |h: f64| {
             let g = cr * inv_i * (h / 2.0);
@@ -87,7 +99,16 @@ impl DampingMatrices {
         let (ar, br) = rot(dt);
         let (at_half, bt_half) = trans(dt / 2.0);
         let (ar_half, br_half) = rot(dt / 2.0);
-        DampingMatrices { at, bt, ar, br, at_half, bt_half, ar_half, br_half }
+        DampingMatrices {
+            at,
+            bt,
+            ar,
+            br,
+            at_half,
+            bt_half,
+            ar_half,
+            br_half,
+        }
     }
 }
 

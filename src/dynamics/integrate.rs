@@ -14,7 +14,7 @@ use super::par::SharedMut;
 use super::v3::*;
 use rayon::prelude::*;
 
-/// What the kick computes besides the velocity update.
+/// What the block pass computes besides the velocity update.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct KickMode {
     /// The first kick (a half step).
@@ -25,10 +25,13 @@ pub(crate) struct KickMode {
     pub energy: bool,
     /// Gather the sliding flags from the contacts' slip bits.
     pub track: bool,
+    /// Drift in the same pass (steps that cannot be the last one).
+    pub drift: bool,
 }
 
-/// Kick every free block (in parallel over the fixed `chunks` of block indices).
-pub(crate) fn kick<const ROT: bool, const MD: bool>(
+/// The block pass: gather, kick, and (when `mode.drift`) drift every free block, in parallel
+/// over the fixed `chunks` of block indices.
+pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
     b: &mut BlockState,
     c: &Contacts,
     damping: &[DampingMatrices],
@@ -44,11 +47,21 @@ pub(crate) fn kick<const ROT: bool, const MD: bool>(
     let ang_prev = SharedMut::new(&mut b.ang_mom_prev);
     let kin = SharedMut::new(&mut b.kinetic);
     let sliding = SharedMut::new(&mut b.sliding);
-    let (mass, inv_mass, inv_inertia, rot, gather_start, gather) =
-        (&b.mass, &b.inv_mass, &b.inv_inertia, &b.rot, &b.gather_start, &b.gather);
+    let pos = SharedMut::new(&mut b.pos);
+    let quat = SharedMut::new(&mut b.quat);
+    let rot = SharedMut::new(&mut b.rot);
+    let omega = SharedMut::new(&mut b.omega);
+    let (mass, inv_mass, inv_inertia, rotor_ref, gather_start, gather) = (
+        &b.mass,
+        &b.inv_mass,
+        &b.inv_inertia,
+        &b.rotor_ref,
+        &b.gather_start,
+        &b.gather,
+    );
     (0..chunks.len() - 1).into_par_iter().for_each(|k| {
         let (i0, i1) = (chunks[k], chunks[k + 1]);
-        // SAFETY: block chunks are disjoint index ranges.
+        // SAFETY: block chunks are disjoint index ranges; each task touches only its own.
         let (vel, ang, vel_prev, ang_prev, kin, sliding) = unsafe {
             (
                 vel.range(i0, i1),
@@ -57,6 +70,14 @@ pub(crate) fn kick<const ROT: bool, const MD: bool>(
                 ang_prev.range(i0, i1),
                 kin.range(i0, i1),
                 sliding.range(i0, i1),
+            )
+        };
+        let (pos, quat, rot, omega) = unsafe {
+            (
+                pos.range(i0, i1),
+                quat.range(i0, i1),
+                rot.range(i0, i1),
+                omega.range(i0, i1),
             )
         };
         for i in i0..i1 {
@@ -88,7 +109,11 @@ pub(crate) fn kick<const ROT: bool, const MD: bool>(
             let v_old = vel[o];
             let v_new = if MD {
                 let d = &damping[i];
-                let (a, bm) = if mode.first { (&d.at_half, &d.bt_half) } else { (&d.at, &d.bt) };
+                let (a, bm) = if mode.first {
+                    (&d.at_half, &d.bt_half)
+                } else {
+                    (&d.at, &d.bt)
+                };
                 add(mat_vec(a, v_old), mat_vec(bm, f))
             } else {
                 add(v_old, scale(f, h * inv_mass[i]))
@@ -100,7 +125,11 @@ pub(crate) fn kick<const ROT: bool, const MD: bool>(
                 l_old = ang[o];
                 l_new = if MD {
                     let d = &damping[i];
-                    let (a, bm) = if mode.first { (&d.ar_half, &d.br_half) } else { (&d.ar, &d.br) };
+                    let (a, bm) = if mode.first {
+                        (&d.ar_half, &d.br_half)
+                    } else {
+                        (&d.ar, &d.br)
+                    };
                     add(mat_vec(a, l_old), mat_vec(bm, mom))
                 } else {
                     add(l_old, scale(mom, h))
@@ -121,10 +150,26 @@ pub(crate) fn kick<const ROT: bool, const MD: bool>(
                 };
                 let mut e = 0.5 * m * dot(vn, vn);
                 if ROT {
-                    let w = world_omega(&rot[i], inv_inertia[i], ln);
+                    let w = world_omega(&rot[o], inv_inertia[i], ln);
                     e += 0.5 * dot(ln, w);
                 }
                 kin[o] = e;
+            }
+            if mode.drift {
+                pos[o] = add(pos[o], scale(v_new, dt));
+                if ROT {
+                    let q = free_rotor_with(
+                        quat[o],
+                        &rot[o],
+                        l_new,
+                        inv_inertia[i],
+                        rotor_ref[i] as usize,
+                        dt,
+                    );
+                    quat[o] = q;
+                    rot[o] = q_to_mat(q);
+                    omega[o] = world_omega(&rot[o], inv_inertia[i], l_new);
+                }
             }
         }
     });
@@ -137,7 +182,8 @@ pub(crate) fn world_omega(r: &[f64; 9], inv_i: [f64; 3], l: [f64; 3]) -> [f64; 3
     mat_vec(r, [lb[0] * inv_i[0], lb[1] * inv_i[1], lb[2] * inv_i[2]])
 }
 
-/// Drift every free block by Δt with its half-step velocities.
+/// Drift every free block by Δt with its half-step velocities (the block pass's drift, for
+/// steps whose kick had to finish first).
 pub(crate) fn drift<const ROT: bool>(b: &mut BlockState, dt: f64, chunks: &[usize]) {
     let pos = SharedMut::new(&mut b.pos);
     let quat = SharedMut::new(&mut b.quat);
@@ -147,13 +193,26 @@ pub(crate) fn drift<const ROT: bool>(b: &mut BlockState, dt: f64, chunks: &[usiz
     (0..chunks.len() - 1).into_par_iter().for_each(|k| {
         let (i0, i1) = (chunks[k], chunks[k + 1]);
         // SAFETY: block chunks are disjoint index ranges.
-        let (pos, quat, rot, omega) =
-            unsafe { (pos.range(i0, i1), quat.range(i0, i1), rot.range(i0, i1), omega.range(i0, i1)) };
+        let (pos, quat, rot, omega) = unsafe {
+            (
+                pos.range(i0, i1),
+                quat.range(i0, i1),
+                rot.range(i0, i1),
+                omega.range(i0, i1),
+            )
+        };
         for i in i0..i1 {
             let o = i - i0;
             pos[o] = add(pos[o], scale(vel[i], dt));
             if ROT {
-                let q = free_rotor(quat[o], ang[i], inv_inertia[i], rotor_ref[i] as usize, dt);
+                let q = free_rotor_with(
+                    quat[o],
+                    &rot[o],
+                    ang[i],
+                    inv_inertia[i],
+                    rotor_ref[i] as usize,
+                    dt,
+                );
                 quat[o] = q;
                 rot[o] = q_to_mat(q);
                 omega[o] = world_omega(&rot[o], inv_inertia[i], ang[i]);
@@ -183,6 +242,19 @@ pub(crate) fn synchronise(b: &mut BlockState, rotation: bool) {
 /// applied exactly; the two body-axis rotations are composed symmetrically (Strang), which is
 /// exact when the body is a symmetric top and second order otherwise, with |L| kept exactly.
 pub fn free_rotor(q: [f64; 4], l: [f64; 3], inv_i: [f64; 3], reference: usize, h: f64) -> [f64; 4] {
+    free_rotor_with(q, &q_to_mat(q), l, inv_i, reference, h)
+}
+
+/// [`free_rotor`] with the rotation matrix of `q` already at hand.
+#[inline(always)]
+pub(crate) fn free_rotor_with(
+    q: [f64; 4],
+    r: &[f64; 9],
+    l: [f64; 3],
+    inv_i: [f64; 3],
+    reference: usize,
+    h: f64,
+) -> [f64; 4] {
     let l2 = dot(l, l);
     if l2 == 0.0 {
         return q;
@@ -192,28 +264,85 @@ pub fn free_rotor(q: [f64; 4], l: [f64; 3], inv_i: [f64; 3], reference: usize, h
     let kj = inv_i[j] - inv_i[reference];
     let kk = inv_i[k] - inv_i[reference];
     let mut q = q;
-    let mut lb = rotate(q_conj(q), l);
-    let body_turn = |axis: usize, coeff: f64, step: f64, q: &mut [f64; 4], lb: &mut [f64; 3]| {
-        if coeff == 0.0 {
-            return;
-        }
-        let theta = step * coeff * lb[axis];
-        let mut e = [0.0; 3];
-        e[axis] = 1.0;
-        *q = qmul(*q, q_axis_angle(e, theta));
-        *lb = rotate(q_axis_angle(e, -theta), *lb);
-    };
-    body_turn(j, kj, 0.5 * h, &mut q, &mut lb);
-    body_turn(k, kk, h, &mut q, &mut lb);
-    body_turn(j, kj, 0.5 * h, &mut q, &mut lb);
+    if kj != 0.0 || kk != 0.0 {
+        let mut lb = mat_t_vec(r, l);
+        let body_turn =
+            |axis: usize, coeff: f64, step: f64, q: &mut [f64; 4], lb: &mut [f64; 3]| {
+                if coeff == 0.0 {
+                    return;
+                }
+                let theta = step * coeff * lb[axis];
+                let (s, c) = sin_cos_half(theta);
+                let mut e = [0.0; 4];
+                e[0] = c;
+                e[axis + 1] = s;
+                *q = qmul(*q, e);
+                // Lb ← rot(e_axis, −θ)·Lb: a plane rotation of the other two components.
+                let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
+                let (cs, sn) = (c * c - s * s, 2.0 * s * c);
+                let (lu, lw) = (lb[u], lb[w]);
+                lb[u] = cs * lu + sn * lw;
+                lb[w] = -sn * lu + cs * lw;
+            };
+        body_turn(j, kj, 0.5 * h, &mut q, &mut lb);
+        body_turn(k, kk, h, &mut q, &mut lb);
+        body_turn(j, kj, 0.5 * h, &mut q, &mut lb);
+    }
     let lm = l2.sqrt();
-    let axis = scale(l, 1.0 / lm);
-    q = qmul(q_axis_angle(axis, h * lm * inv_i[reference]), q);
+    let (s, c) = sin_cos_half(h * lm * inv_i[reference]);
+    let a = s / lm;
+    q = qmul([c, l[0] * a, l[1] * a, l[2] * a], q);
     q_normalize(q)
 }
 
-/// Rotates v by the unit quaternion q.
+/// (sin θ/2, cos θ/2): a Taylor polynomial for the small angles of one step (|θ/2| < 0.05,
+/// truncation below 1e-21), the library functions beyond.
 #[inline(always)]
-fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
-    mat_vec(&q_to_mat(q), v)
+fn sin_cos_half(theta: f64) -> (f64, f64) {
+    let x = 0.5 * theta;
+    if x.abs() < 0.05 {
+        let x2 = x * x;
+        let s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0))));
+        let c = 1.0
+            - x2 / 2.0
+                * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (1.0 - x2 / 90.0))));
+        (s, c)
+    } else {
+        x.sin_cos()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_angle_sin_cos_matches_the_library() {
+        for i in 0..=1000 {
+            let th = -0.1 + 0.2 * i as f64 / 1000.0;
+            let (s, c) = sin_cos_half(th);
+            let (s0, c0) = (0.5 * th).sin_cos();
+            assert!(
+                (s - s0).abs() < 2e-17 && (c - c0).abs() < 2e-16,
+                "{th}: {s} {s0} {c} {c0}"
+            );
+        }
+    }
+
+    #[test]
+    fn body_turn_keeps_lb_consistent_with_the_orientation() {
+        // After a free-rotor step, Rᵀ·L must equal the body momentum the flow predicts: check
+        // |Lb| and that a symmetric top keeps Lb_3.
+        let q = q_normalize([0.9, 0.1, -0.3, 0.2]);
+        let l = [1.0, 2.0, -0.5];
+        let inv_i = [1.0 / 2.0, 1.0 / 2.0, 1.0 / 1.2];
+        let q1 = free_rotor(q, l, inv_i, 0, 0.01);
+        let lb0 = mat_t_vec(&q_to_mat(q), l);
+        let lb1 = mat_t_vec(&q_to_mat(q1), l);
+        assert!((dot(lb0, lb0) - dot(lb1, lb1)).abs() < 1e-12);
+        assert!(
+            (lb0[2] - lb1[2]).abs() < 1e-12,
+            "symmetric top keeps its axial momentum"
+        );
+    }
 }

@@ -19,7 +19,7 @@ mod timestep;
 pub(crate) mod v3;
 
 pub use integrate::free_rotor;
-pub use model::{BlockState, Contacts, LumpedPoints, Model};
+pub use model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 pub use plan::StepPlan;
 pub use setup::{build_from_blocks, build_model, Built};
 pub use stepper::{StepMode, Stepper};

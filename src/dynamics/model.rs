@@ -50,7 +50,7 @@ pub struct BlockState {
 }
 
 /// Per-contact data (structure of arrays). Contact c's lumped points are
-/// `lp_start[c]..lp_start[c+1]` in [`LumpedPoints`].
+/// `lp_start[c]..lp_start[c+1]` in [`LumpedPoints`] (a multiple of [`LANES`] long).
 #[derive(Debug, Clone, Default)]
 pub struct Contacts {
     /// Reference block (its face gives the normal).
@@ -82,29 +82,69 @@ pub struct Contacts {
     pub dissipated: Vec<f64>,
 }
 
-/// Per-lumped-point data (structure of arrays).
+/// Lanes per LP group: a contact's lumped points are stored in groups of [`LANES`], padded
+/// with inert points (zero stiffness), so that the contact kernel treats the LPs of a contact
+/// as SIMD lanes.
+pub const LANES: usize = 4;
+
+/// Per-lumped-point data, one array per component (structure of arrays), each contact's LPs
+/// starting at a multiple of [`LANES`]. Padding LPs have kn = ks = 0 and carry no force.
 #[derive(Debug, Clone, Default)]
 pub struct LumpedPoints {
-    /// LP material point on a, relative to a's centroid, a's body frame, m.
-    pub ra: Vec<[f64; 3]>,
+    /// Number of real (not padding) LPs.
+    pub n_real: usize,
+    /// LP material point on a, relative to a's centroid, a's body frame (x, y, z arrays), m.
+    pub ra: [Vec<f64>; 3],
     /// LP material point on b, relative to b's centroid, b's body frame, m.
-    pub rb: Vec<[f64; 3]>,
-    /// Normal spring kn·Ai, N/m.
+    pub rb: [Vec<f64>; 3],
+    /// Normal spring kn·Ai, N/m (0 for padding).
     pub kn: Vec<f64>,
     /// Shear spring ks·Ai, N/m.
     pub ks: Vec<f64>,
-    /// Remaining peak cohesion force c·Ai, N (0 once the LP slipped or opened).
+    /// Remaining peak cohesion force c·Ai, N (0 once the LP slipped or opened); empty when no
+    /// joint has cohesion or tensile strength.
     pub cohesion: Vec<f64>,
-    /// Remaining peak tensile force t·Ai, N (0 once the LP slipped or opened).
+    /// Remaining peak tensile force t·Ai, N; empty like `cohesion`.
     pub tension: Vec<f64>,
-    /// Normal dashpot 2ζc·sqrt(m_eff·kn·Ai), N·s/m (contact damping only).
+    /// Normal dashpot 2ζc·sqrt(m_eff·kn·Ai), N·s/m (empty without contact damping).
     pub cn: Vec<f64>,
-    /// Shear dashpot 2ζc·sqrt(m_eff·ks·Ai), N·s/m (contact damping only).
+    /// Shear dashpot 2ζc·sqrt(m_eff·ks·Ai), N·s/m (empty without contact damping).
     pub cs: Vec<f64>,
-    /// Shear force on b, world frame, N (updated incrementally).
-    pub shear: Vec<[f64; 3]>,
-    /// Area, m² (kept for reports).
-    pub area: Vec<f64>,
+    /// Shear force on b, world frame (x, y, z arrays), N, updated incrementally.
+    pub shear: [Vec<f64>; 3],
+}
+
+impl LumpedPoints {
+    /// Arm of LP `l` on block a (a's body frame).
+    pub fn ra(&self, l: usize) -> [f64; 3] {
+        [self.ra[0][l], self.ra[1][l], self.ra[2][l]]
+    }
+    /// Arm of LP `l` on block b (b's body frame).
+    pub fn rb(&self, l: usize) -> [f64; 3] {
+        [self.rb[0][l], self.rb[1][l], self.rb[2][l]]
+    }
+    /// Whether LP `l` is a real point (not lane padding).
+    pub fn is_real(&self, l: usize) -> bool {
+        self.kn[l] > 0.0
+    }
+    /// Stored length (real and padding).
+    pub fn len(&self) -> usize {
+        self.kn.len()
+    }
+    /// True when there are no LPs.
+    pub fn is_empty(&self) -> bool {
+        self.kn.is_empty()
+    }
+    /// Appends one LP (padding when `kn` = `ks` = 0).
+    pub(crate) fn push(&mut self, ra: [f64; 3], rb: [f64; 3], kn: f64, ks: f64) {
+        for k in 0..3 {
+            self.ra[k].push(ra[k]);
+            self.rb[k].push(rb[k]);
+            self.shear[k].push(0.0);
+        }
+        self.kn.push(kn);
+        self.ks.push(ks);
+    }
 }
 
 /// Everything the step loop needs.
@@ -127,8 +167,8 @@ impl Model {
     pub fn n_contacts(&self) -> usize {
         self.contacts.a.len()
     }
-    /// Number of lumped points.
+    /// Number of (real) lumped points.
     pub fn n_lps(&self) -> usize {
-        self.lps.kn.len()
+        self.lps.n_real
     }
 }

@@ -17,7 +17,10 @@ unsafe impl<T: Send> Sync for SharedMut<T> {}
 impl<T> SharedMut<T> {
     /// Wraps a slice.
     pub(crate) fn new(s: &mut [T]) -> Self {
-        SharedMut { ptr: s.as_mut_ptr(), len: s.len() }
+        SharedMut {
+            ptr: s.as_mut_ptr(),
+            len: s.len(),
+        }
     }
 
     /// The sub-slice `start..end`.
@@ -27,7 +30,11 @@ impl<T> SharedMut<T> {
     /// must outlive them and not be accessed otherwise meanwhile.
     #[allow(clippy::mut_from_ref)]
     pub(crate) unsafe fn range(&self, start: usize, end: usize) -> &mut [T] {
-        assert!(start <= end && end <= self.len, "range {start}..{end} out of 0..{}", self.len);
+        assert!(
+            start <= end && end <= self.len,
+            "range {start}..{end} out of 0..{}",
+            self.len
+        );
         // SAFETY: in bounds (checked above); disjointness is the caller's promise.
         unsafe { std::slice::from_raw_parts_mut(self.ptr.add(start), end - start) }
     }

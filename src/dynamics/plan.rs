@@ -21,7 +21,13 @@ pub struct StepPlan {
 impl StepPlan {
     /// Every term on: used by `slopedem bench grid --full-plan` to measure what the plan saves.
     pub fn full() -> Self {
-        StepPlan { rotation: true, cohesion: true, contact_damping: true, mass_damping: true, sliding_flags: true }
+        StepPlan {
+            rotation: true,
+            cohesion: true,
+            contact_damping: true,
+            mass_damping: true,
+            sliding_flags: true,
+        }
     }
 
     /// Human-readable list of what this plan leaves out (`diagnostics.left_out`).
@@ -29,7 +35,8 @@ impl StepPlan {
         let mut v = vec![
             "fixed blocks are not integrated".to_string(),
             "contacts between two fixed blocks are not built".to_string(),
-            "energy, divergence checks and sliding flags run on record/check steps only".to_string(),
+            "energy, divergence checks and sliding flags run on record/check steps only"
+                .to_string(),
         ];
         if !self.rotation {
             v.push("rotation (control.rotation is false)".into());

@@ -4,7 +4,7 @@
 //! once.
 
 use super::damping::DampingMatrices;
-use super::model::{BlockState, Contacts, LumpedPoints, Model};
+use super::model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 use super::plan::StepPlan;
 use super::v3;
 use crate::contact::{find_contacts, lumped::lumped_points};
@@ -53,7 +53,10 @@ pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built,
     let (specs, pairs) = match (&scene.blocks, &scene.slope) {
         (Some(b), _) => (b.clone(), scene.contacts.pairs.clone()),
         (None, Some(_)) => {
-            return Err(SceneError::invalid("slope", "the slope form is not available in this build"));
+            return Err(SceneError::invalid(
+                "slope",
+                "the slope form is not available in this build",
+            ));
         }
         (None, None) => return Err(SceneError::invalid("blocks", "missing")),
     };
@@ -76,7 +79,10 @@ pub fn build_from_blocks(
         .map(|(i, b)| block_polyhedron(&format!("blocks[{i}]"), b))
         .collect::<Result<_, _>>()?;
     let fixed: Vec<bool> = specs.iter().map(|b| b.fixed).collect();
-    let density: Vec<f64> = specs.iter().map(|b| scene.materials[&b.material].density).collect();
+    let density: Vec<f64> = specs
+        .iter()
+        .map(|b| scene.materials[&b.material].density)
+        .collect();
     let props: Vec<_> = polys.par_iter().map(|p| p.mass_properties()).collect();
 
     // Model order: free blocks first, each group in scene order.
@@ -89,7 +95,10 @@ pub fn build_from_blocks(
     }
 
     let mut warnings = Vec::new();
-    let mut blocks = BlockState { n_free, ..Default::default() };
+    let mut blocks = BlockState {
+        n_free,
+        ..Default::default()
+    };
     let mut inertia_world = Vec::with_capacity(n_free);
     for &s in &order {
         let p = &props[s];
@@ -111,7 +120,9 @@ pub fn build_from_blocks(
         let iw: Matrix3<f64> = p.inertia * rho;
         let (moments, q) = principal_frame(&iw);
         blocks.inertia.push(moments);
-        blocks.inv_inertia.push([1.0 / moments[0], 1.0 / moments[1], 1.0 / moments[2]]);
+        blocks
+            .inv_inertia
+            .push([1.0 / moments[0], 1.0 / moments[1], 1.0 / moments[2]]);
         blocks.rotor_ref.push(middle_axis(moments));
         blocks.quat.push(q);
         blocks.quat0.push(q);
@@ -131,25 +142,51 @@ pub fn build_from_blocks(
 
     // Joints, by name, in a fixed order.
     let joint_names: Vec<String> = scene.joints.keys().cloned().collect();
-    let joint_of: HashMap<&str, u32> =
-        joint_names.iter().enumerate().map(|(i, s)| (s.as_str(), i as u32)).collect();
+    let joint_of: HashMap<&str, u32> = joint_names
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.as_str(), i as u32))
+        .collect();
     let default_joint = joint_of[scene.contacts.joint.as_str()];
-    let id_index: HashMap<&str, usize> = specs.iter().enumerate().map(|(i, b)| (b.id.as_str(), i)).collect();
+    let id_index: HashMap<&str, usize> = specs
+        .iter()
+        .enumerate()
+        .map(|(i, b)| (b.id.as_str(), i))
+        .collect();
     let mut pair_joint: HashMap<(usize, usize), u32> = HashMap::new();
     for (k, p) in pairs.iter().enumerate() {
         let (Some(&a), Some(&b)) = (id_index.get(p.a.as_str()), id_index.get(p.b.as_str())) else {
-            return Err(SceneError::invalid(format!("contacts.pairs[{k}]"), "names a block that does not exist"));
+            return Err(SceneError::invalid(
+                format!("contacts.pairs[{k}]"),
+                "names a block that does not exist",
+            ));
         };
         pair_joint.insert((a.min(b), a.max(b)), joint_of[p.joint.as_str()]);
     }
 
     // Contact faces (scene indices), then LPs.
-    let faces = find_contacts(&polys, &fixed, scene.contacts.tolerance, scene.contacts.max_gap);
+    let faces = find_contacts(
+        &polys,
+        &fixed,
+        scene.contacts.tolerance,
+        scene.contacts.max_gap,
+    );
     let rule = scene.contacts.lp_rule;
     let refine = scene.contacts.lp_refine;
-    let lp_geom: Vec<_> = faces.par_iter().map(|f| lumped_points(&f.polygon, rule, refine)).collect();
+    let lp_geom: Vec<_> = faces
+        .par_iter()
+        .map(|f| lumped_points(&f.polygon, rule, refine))
+        .collect();
 
-    support_warnings(&faces, &lp_geom, &props, &fixed, &specs, scene, &mut warnings);
+    support_warnings(
+        &faces,
+        &lp_geom,
+        &props,
+        &fixed,
+        &specs,
+        scene,
+        &mut warnings,
+    );
 
     // Contact order for locality: by the smaller model index of the two blocks, then the other.
     let mut corder: Vec<usize> = (0..faces.len()).collect();
@@ -170,7 +207,9 @@ pub fn build_from_blocks(
         let f = &faces[k];
         let (sa, sb) = (f.a, f.b);
         let (ma, mb) = (model_index[sa], model_index[sb]);
-        let j = *pair_joint.get(&(sa.min(sb), sa.max(sb))).unwrap_or(&default_joint);
+        let j = *pair_joint
+            .get(&(sa.min(sb), sa.max(sb)))
+            .unwrap_or(&default_joint);
         let spec = &scene.joints[&joint_names[j as usize]];
         let law = JointLaw::resolve(spec, 0.5 * (density[sa] + density[sb]));
         if joint_laws[j as usize].is_none() {
@@ -199,24 +238,35 @@ pub fn build_from_blocks(
         for g in &lp_geom[k] {
             let p = [g.position.x, g.position.y, g.position.z];
             let pb = v3::add(p, v3::scale(n, f.gap));
-            lps.ra.push(v3::mat_vec(&ra_t, v3::sub(p, blocks.pos[ma])));
-            lps.rb.push(v3::mat_vec(&rb_t, v3::sub(pb, blocks.pos[mb])));
             let (kn, ks) = (law.kn * g.area, law.ks * g.area);
-            lps.kn.push(kn);
-            lps.ks.push(ks);
+            lps.push(
+                v3::mat_vec(&ra_t, v3::sub(p, blocks.pos[ma])),
+                v3::mat_vec(&rb_t, v3::sub(pb, blocks.pos[mb])),
+                kn,
+                ks,
+            );
             lps.cohesion.push(law.cohesion * g.area);
             lps.tension.push(law.tensile_strength * g.area);
             if zc > 0.0 {
                 lps.cn.push(2.0 * zc * (m_eff * kn).sqrt());
                 lps.cs.push(2.0 * zc * (m_eff * ks).sqrt());
             }
-            lps.shear.push([0.0; 3]);
-            lps.area.push(g.area);
+            lps.n_real += 1;
             if f.gap < 0.0 {
                 elastic0 += 0.5 * kn * f.gap * f.gap;
             }
         }
-        contacts.lp_start.push(lps.kn.len() as u32);
+        // Pad to whole lane groups with inert points.
+        while lps.len() % LANES != 0 {
+            lps.push([0.0; 3], [0.0; 3], 0.0, 0.0);
+            lps.cohesion.push(0.0);
+            lps.tension.push(0.0);
+            if zc > 0.0 {
+                lps.cn.push(0.0);
+                lps.cs.push(0.0);
+            }
+        }
+        contacts.lp_start.push(lps.len() as u32);
     }
     let nc = contacts.a.len();
     contacts.force = vec![[0.0; 3]; nc];
@@ -245,7 +295,10 @@ pub fn build_from_blocks(
     let mut fill = counts.clone();
     let mut gather = vec![0u32; counts[n_free] as usize];
     for c in 0..nc {
-        for (side, s) in [(0u32, contacts.a[c] as usize), (1u32, contacts.b[c] as usize)] {
+        for (side, s) in [
+            (0u32, contacts.a[c] as usize),
+            (1u32, contacts.b[c] as usize),
+        ] {
             if s < n_free {
                 gather[fill[s] as usize] = 2 * c as u32 + side;
                 fill[s] += 1;
@@ -256,10 +309,17 @@ pub fn build_from_blocks(
     blocks.gather = gather;
 
     let free_vol: f64 = order[..n_free].iter().map(|&s| props[s].volume).sum();
-    let length_scale = if n_free > 0 { (free_vol / n_free as f64).cbrt() } else { 1.0 };
+    let length_scale = if n_free > 0 {
+        (free_vol / n_free as f64).cbrt()
+    } else {
+        1.0
+    };
 
     for (j, name) in joint_names.iter().enumerate() {
-        if joint_contacts[j] == 0 && (name != &scene.contacts.joint || nc > 0) && scene.joints.len() > 1 {
+        if joint_contacts[j] == 0
+            && (name != &scene.contacts.joint || nc > 0)
+            && scene.joints.len() > 1
+        {
             // A named joint nobody uses is worth a word; the default with no contacts is
             // covered by the no-contact warning below.
             warnings.push(format!("joint \"{name}\" is used by no contact face"));
@@ -279,10 +339,18 @@ pub fn build_from_blocks(
     let joint_laws = joint_laws
         .into_iter()
         .enumerate()
-        .map(|(j, l)| l.unwrap_or_else(|| JointLaw::resolve(&scene.joints[&joint_names[j]], density[0])))
+        .map(|(j, l)| {
+            l.unwrap_or_else(|| JointLaw::resolve(&scene.joints[&joint_names[j]], density[0]))
+        })
         .collect();
     let mut built = Built {
-        model: Model { blocks, contacts, lps, gravity: scene.gravity, mass_damping: Vec::new() },
+        model: Model {
+            blocks,
+            contacts,
+            lps,
+            gravity: scene.gravity,
+            mass_damping: Vec::new(),
+        },
         plan,
         ids: specs.iter().map(|b| b.id.clone()).collect(),
         fixed,
@@ -312,8 +380,8 @@ impl Built {
     /// Forces every optional term of the step plan on, with zero coefficients where the scene
     /// has none (benchmarks: measures what the plan saves; results stay the same).
     pub fn force_full_plan(&mut self, dt: f64) {
-        let n = self.model.n_lps();
         let lps = &mut self.model.lps;
+        let n = lps.len();
         if lps.cohesion.is_empty() {
             lps.cohesion = vec![0.0; n];
             lps.tension = vec![0.0; n];
@@ -350,9 +418,9 @@ impl Built {
             let nn = n * n.transpose();
             for l in c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize {
                 let k = nn * m.lps.kn[l] + (Matrix3::identity() - nn) * m.lps.ks[l];
-                for (s, r) in [(ia, &m.lps.ra[l]), (ib, &m.lps.rb[l])] {
+                for (s, r) in [(ia, m.lps.ra(l)), (ib, m.lps.rb(l))] {
                     if s < n_free {
-                        let arm = Vector3::from(v3::mat_vec(&m.blocks.rot[s], *r));
+                        let arm = Vector3::from(v3::mat_vec(&m.blocks.rot[s], r));
                         let x = arm.cross_matrix();
                         kt[s] += k;
                         kr[s] += x.transpose() * k * x;
@@ -361,7 +429,16 @@ impl Built {
             }
         }
         let mats = (0..n_free)
-            .map(|s| DampingMatrices::new(m.blocks.mass[s], &self.inertia_world[s], &kt[s], &kr[s], zeta, dt))
+            .map(|s| {
+                DampingMatrices::new(
+                    m.blocks.mass[s],
+                    &self.inertia_world[s],
+                    &kt[s],
+                    &kr[s],
+                    zeta,
+                    dt,
+                )
+            })
             .collect();
         self.model.mass_damping = mats;
     }
@@ -398,7 +475,14 @@ fn support_warnings(
         }
         let f = &faces[list[0]];
         let other = if f.a == s { f.b } else { f.a };
-        let verdict = classify(&f.polygon, f.normal, &lp_geom[list[0]], scene.contacts.lp_rule, props[s].centroid, g);
+        let verdict = classify(
+            &f.polygon,
+            f.normal,
+            &lp_geom[list[0]],
+            scene.contacts.lp_rule,
+            props[s].centroid,
+            g,
+        );
         if let Some(Support::OnlyInsideFace(fix)) = verdict {
             let cure = match fix {
                 Some(r) => format!("contacts.lp_refine >= {r} resolves it"),
@@ -427,7 +511,10 @@ fn principal_frame(iw: &Matrix3<f64>) -> ([f64; 3], [f64; 4]) {
     let rot = Rotation3::from_matrix_unchecked(v);
     let q = UnitQuaternion::from_rotation_matrix(&rot);
     let qq = q.quaternion();
-    ([e.eigenvalues[0], e.eigenvalues[1], e.eigenvalues[2]], [qq.w, qq.i, qq.j, qq.k])
+    (
+        [e.eigenvalues[0], e.eigenvalues[1], e.eigenvalues[2]],
+        [qq.w, qq.i, qq.j, qq.k],
+    )
 }
 
 /// Index of the middle of three principal moments.

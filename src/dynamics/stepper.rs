@@ -20,6 +20,8 @@ pub struct StepMode {
     pub energy: bool,
     /// Slip bookkeeping and sliding flags.
     pub track: bool,
+    /// Drift in the same pass (a step that cannot be the last).
+    pub drift: bool,
 }
 
 /// Runs steps of a model with a fixed plan and time step.
@@ -44,15 +46,21 @@ impl Stepper {
         }
     }
 
-    /// Forces at the current positions, then the kick of every free block. `first` marks the
-    /// opening half-step kick (no shear increment yet: nothing has moved).
+    /// Forces at the current positions, then the kick of every free block (and its drift, when
+    /// `mode.drift`). `first` marks the opening half-step kick (no shear increment yet).
     pub fn forces_and_kick(&self, m: &mut Model, first: bool, mode: StepMode) {
         let dt_shear = if first { 0.0 } else { self.dt };
         let p = self.plan;
         let track = mode.track && p.sliding_flags;
         macro_rules! pass {
             ($r:literal, $c:literal, $d:literal, $t:literal) => {
-                contact_pass::<$r, $c, $d, $t>(&m.blocks, &mut m.contacts, &mut m.lps, &self.contact_chunks, dt_shear)
+                contact_pass::<$r, $c, $d, $t>(
+                    &m.blocks,
+                    &mut m.contacts,
+                    &mut m.lps,
+                    &self.contact_chunks,
+                    dt_shear,
+                )
             };
         }
         match (p.rotation, p.cohesion, p.contact_damping, track) {
@@ -73,14 +81,28 @@ impl Stepper {
             (true, true, true, false) => pass!(true, true, true, false),
             (true, true, true, true) => pass!(true, true, true, true),
         }
-        let km = KickMode { first, save: mode.save, energy: mode.energy, track };
+        let km = KickMode {
+            first,
+            save: mode.save,
+            energy: mode.energy,
+            track,
+            drift: mode.drift,
+        };
         let md = p.mass_damping && !m.mass_damping.is_empty();
         let (b, c, d, g) = (&mut m.blocks, &m.contacts, &m.mass_damping, m.gravity);
         match (p.rotation, md) {
-            (false, false) => integrate::kick::<false, false>(b, c, d, g, self.dt, &self.block_chunks, km),
-            (false, true) => integrate::kick::<false, true>(b, c, d, g, self.dt, &self.block_chunks, km),
-            (true, false) => integrate::kick::<true, false>(b, c, d, g, self.dt, &self.block_chunks, km),
-            (true, true) => integrate::kick::<true, true>(b, c, d, g, self.dt, &self.block_chunks, km),
+            (false, false) => {
+                integrate::block_pass::<false, false>(b, c, d, g, self.dt, &self.block_chunks, km)
+            }
+            (false, true) => {
+                integrate::block_pass::<false, true>(b, c, d, g, self.dt, &self.block_chunks, km)
+            }
+            (true, false) => {
+                integrate::block_pass::<true, false>(b, c, d, g, self.dt, &self.block_chunks, km)
+            }
+            (true, true) => {
+                integrate::block_pass::<true, true>(b, c, d, g, self.dt, &self.block_chunks, km)
+            }
         }
     }
 

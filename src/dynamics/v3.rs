@@ -24,7 +24,11 @@ pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// a × b
 #[inline(always)]
 pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 /// M·v for a row-major 3×3 matrix.
 #[inline(always)]
@@ -56,13 +60,6 @@ pub fn qmul(p: [f64; 4], q: [f64; 4]) -> [f64; 4] {
     ]
 }
 
-/// Unit quaternion of a rotation by `angle` about the unit vector `axis`.
-#[inline(always)]
-pub fn q_axis_angle(axis: [f64; 3], angle: f64) -> [f64; 4] {
-    let (s, c) = (0.5 * angle).sin_cos();
-    [c, axis[0] * s, axis[1] * s, axis[2] * s]
-}
-
 /// Rescales a quaternion to unit length.
 #[inline(always)]
 pub fn q_normalize(q: [f64; 4]) -> [f64; 4] {
@@ -89,7 +86,11 @@ pub fn q_to_mat(q: [f64; 4]) -> [f64; 9] {
 
 /// Rotation vector (axis × angle, angle in [0, π]) of a unit quaternion.
 pub fn q_to_rotation_vector(q: [f64; 4]) -> [f64; 3] {
-    let q = if q[0] < 0.0 { [-q[0], -q[1], -q[2], -q[3]] } else { q };
+    let q = if q[0] < 0.0 {
+        [-q[0], -q[1], -q[2], -q[3]]
+    } else {
+        q
+    };
     let s = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     if s < 1e-300 {
         return [0.0; 3];

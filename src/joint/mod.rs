@@ -71,7 +71,11 @@ impl JointLaw {
             )
         } else if let Some(r) = &j.rock {
             let kq = series_stiffness(r.young, r.block_size, r.joint_kn);
-            (kq, r.ks_ratio * kq, Some(r.young / (r.block_size * r.joint_kn)))
+            (
+                kq,
+                r.ks_ratio * kq,
+                Some(r.young / (r.block_size * r.joint_kn)),
+            )
         } else if let Some(f) = &j.infill {
             let pi1 = infill_pi1(f.young, f.infill_young, f.infill_thickness, f.block_size);
             let kq = infill_stiffness(f.young, pi1, f.block_size);

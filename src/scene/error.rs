@@ -28,7 +28,11 @@ pub struct SceneError {
 impl SceneError {
     /// An invalid-scene error at `path`.
     pub fn invalid(path: impl Into<String>, message: impl Into<String>) -> Self {
-        SceneError { kind: SceneErrorKind::InvalidScene, path: path.into(), message: message.into() }
+        SceneError {
+            kind: SceneErrorKind::InvalidScene,
+            path: path.into(),
+            message: message.into(),
+        }
     }
 
     /// Maps a serde error (with its path) to a scene error.
@@ -41,6 +45,10 @@ impl SceneError {
             _ => SceneErrorKind::MalformedJson,
         };
         // serde's message ends with " at line L column C"; keep it, it helps find the spot.
-        SceneError { kind, path, message: inner.to_string() }
+        SceneError {
+            kind,
+            path,
+            message: inner.to_string(),
+        }
     }
 }

@@ -513,7 +513,11 @@ pub struct SlopeFixed {
 
 impl Default for SlopeFixed {
     fn default() -> Self {
-        SlopeFixed { bottom: true, back: true, sides: true }
+        SlopeFixed {
+            bottom: true,
+            back: true,
+            sides: true,
+        }
     }
 }
 

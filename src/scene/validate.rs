@@ -1,9 +1,7 @@
 //! Value checks of a deserialised scene. Each failure names the JSON path and says what is
 //! wrong; the first failure is returned.
 
-use super::{
-    BlockSpec, ContactsSpec, Control, JointSpec, LpRule, Scene, SceneError, StopMode,
-};
+use super::{BlockSpec, ContactsSpec, Control, JointSpec, LpRule, Scene, SceneError, StopMode};
 use crate::geometry::{ConvexPolyhedron, PolyhedronError, Vec3};
 use std::collections::{BTreeSet, HashSet};
 
@@ -51,7 +49,10 @@ pub const MAX_LP_REFINE: u32 = 5;
 
 pub(super) fn validate(scene: &Scene) -> R {
     if scene.version != 1 {
-        return Err(err("version", format!("only version 1 is supported, got {}", scene.version)));
+        return Err(err(
+            "version",
+            format!("only version 1 is supported, got {}", scene.version),
+        ));
     }
     finite3("gravity", &scene.gravity)?;
     if scene.materials.is_empty() {
@@ -80,7 +81,10 @@ pub(super) fn validate(scene: &Scene) -> R {
                 ));
             }
             if !scene.joints.contains_key(&slope.intact) {
-                return Err(err("slope.intact", format!("unknown joint \"{}\"", slope.intact)));
+                return Err(err(
+                    "slope.intact",
+                    format!("unknown joint \"{}\"", slope.intact),
+                ));
             }
             for (i, s) in slope.joint_sets.iter().enumerate() {
                 if !scene.joints.contains_key(&s.joint) {
@@ -109,11 +113,22 @@ fn validate_joint(path: &str, j: &JointSpec) -> R {
     let p = format!("{path}.friction_deg");
     finite(&p, j.friction_deg)?;
     if !(0.0..90.0).contains(&j.friction_deg) {
-        return Err(err(p, format!("friction angle must be in [0, 90) degrees, got {}", j.friction_deg)));
+        return Err(err(
+            p,
+            format!(
+                "friction angle must be in [0, 90) degrees, got {}",
+                j.friction_deg
+            ),
+        ));
     }
     non_negative(&format!("{path}.cohesion"), j.cohesion)?;
     non_negative(&format!("{path}.tensile_strength"), j.tensile_strength)?;
-    let forms = [j.kn.is_some() || j.ks.is_some(), j.wave.is_some(), j.rock.is_some(), j.infill.is_some()];
+    let forms = [
+        j.kn.is_some() || j.ks.is_some(),
+        j.wave.is_some(),
+        j.rock.is_some(),
+        j.infill.is_some(),
+    ];
     let n = forms.iter().filter(|x| **x).count();
     if n == 0 {
         return Err(err(
@@ -122,11 +137,16 @@ fn validate_joint(path: &str, j: &JointSpec) -> R {
         ));
     }
     if n > 1 {
-        return Err(err(path, "give exactly one stiffness form: kn/ks, wave, rock or infill"));
+        return Err(err(
+            path,
+            "give exactly one stiffness form: kn/ks, wave, rock or infill",
+        ));
     }
     if j.kn.is_some() || j.ks.is_some() {
-        let kn = j.kn.ok_or_else(|| err(format!("{path}.kn"), "missing (ks is given)"))?;
-        let ks = j.ks.ok_or_else(|| err(format!("{path}.ks"), "missing (kn is given)"))?;
+        let kn =
+            j.kn.ok_or_else(|| err(format!("{path}.kn"), "missing (ks is given)"))?;
+        let ks =
+            j.ks.ok_or_else(|| err(format!("{path}.ks"), "missing (kn is given)"))?;
         positive(&format!("{path}.kn"), kn)?;
         non_negative(&format!("{path}.ks"), ks)?;
     }
@@ -144,7 +164,10 @@ fn validate_joint(path: &str, j: &JointSpec) -> R {
     if let Some(f) = &j.infill {
         positive(&format!("{path}.infill.young"), f.young)?;
         positive(&format!("{path}.infill.infill_young"), f.infill_young)?;
-        positive(&format!("{path}.infill.infill_thickness"), f.infill_thickness)?;
+        positive(
+            &format!("{path}.infill.infill_thickness"),
+            f.infill_thickness,
+        )?;
         positive(&format!("{path}.infill.block_size"), f.block_size)?;
         non_negative(&format!("{path}.infill.ks_ratio"), f.ks_ratio)?;
     }
@@ -162,13 +185,22 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
             return Err(err(format!("{path}.id"), "must not be empty"));
         }
         if !ids.insert(b.id.as_str()) {
-            return Err(err(format!("{path}.id"), format!("duplicate block id \"{}\"", b.id)));
+            return Err(err(
+                format!("{path}.id"),
+                format!("duplicate block id \"{}\"", b.id),
+            ));
         }
         if !scene.materials.contains_key(&b.material) {
-            return Err(err(format!("{path}.material"), format!("unknown material \"{}\"", b.material)));
+            return Err(err(
+                format!("{path}.material"),
+                format!("unknown material \"{}\"", b.material),
+            ));
         }
         block_polyhedron(&path, b)?;
-        for (name, v) in [("velocity", &b.velocity), ("angular_velocity", &b.angular_velocity)] {
+        for (name, v) in [
+            ("velocity", &b.velocity),
+            ("angular_velocity", &b.angular_velocity),
+        ] {
             if let Some(v) = v {
                 let p = format!("{path}.{name}");
                 finite3(&p, v)?;
@@ -203,7 +235,10 @@ pub fn block_polyhedron(path: &str, b: &BlockSpec) -> Result<ConvexPolyhedron, S
                     let axis = Vec3::from(r.axis);
                     let norm = axis.norm();
                     if norm == 0.0 || !norm.is_finite() {
-                        return Err(err(format!("{p}.rotation.axis"), "must not be the zero vector"));
+                        return Err(err(
+                            format!("{p}.rotation.axis"),
+                            "must not be the zero vector",
+                        ));
                     }
                     nalgebra::UnitQuaternion::from_axis_angle(
                         &nalgebra::Unit::new_unchecked(axis / norm),
@@ -211,7 +246,11 @@ pub fn block_polyhedron(path: &str, b: &BlockSpec) -> Result<ConvexPolyhedron, S
                     )
                 }
             };
-            Ok(ConvexPolyhedron::cuboid(Vec3::from(bx.center), Vec3::from(bx.size), rot))
+            Ok(ConvexPolyhedron::cuboid(
+                Vec3::from(bx.center),
+                Vec3::from(bx.size),
+                rot,
+            ))
         }
         (None, Some(ph)) => {
             let p = format!("{path}.polyhedron");
@@ -223,7 +262,9 @@ pub fn block_polyhedron(path: &str, b: &BlockSpec) -> Result<ConvexPolyhedron, S
                 PolyhedronError::Vertex { index, message } => {
                     err(format!("{p}.vertices[{index}]"), message)
                 }
-                PolyhedronError::Face { index, message } => err(format!("{p}.faces[{index}]"), message),
+                PolyhedronError::Face { index, message } => {
+                    err(format!("{p}.faces[{index}]"), message)
+                }
                 PolyhedronError::Solid { message } => err(p.clone(), message),
             })
         }
@@ -244,7 +285,10 @@ fn validate_contacts(scene: &Scene, c: &ContactsSpec) -> R {
     non_negative("contacts.tolerance", c.tolerance)?;
     non_negative("contacts.max_gap", c.max_gap)?;
     if c.lp_refine > MAX_LP_REFINE {
-        return Err(err("contacts.lp_refine", format!("must be 0 to {MAX_LP_REFINE}, got {}", c.lp_refine)));
+        return Err(err(
+            "contacts.lp_refine",
+            format!("must be 0 to {MAX_LP_REFINE}, got {}", c.lp_refine),
+        ));
     }
     if c.lp_rule == LpRule::CornerMidpoint && c.lp_refine > 0 {
         return Err(err(
@@ -264,19 +308,35 @@ fn validate_contacts(scene: &Scene, c: &ContactsSpec) -> R {
         if scene.blocks.is_some() {
             for (k, id) in [("a", &p.a), ("b", &p.b)] {
                 if !ids.contains(id.as_str()) {
-                    return Err(err(format!("{path}.{k}"), format!("unknown block \"{id}\"")));
+                    return Err(err(
+                        format!("{path}.{k}"),
+                        format!("unknown block \"{id}\""),
+                    ));
                 }
             }
         }
         if p.a == p.b {
-            return Err(err(format!("{path}.b"), "a block cannot be paired with itself"));
+            return Err(err(
+                format!("{path}.b"),
+                "a block cannot be paired with itself",
+            ));
         }
         if !scene.joints.contains_key(&p.joint) {
-            return Err(err(format!("{path}.joint"), format!("unknown joint \"{}\"", p.joint)));
+            return Err(err(
+                format!("{path}.joint"),
+                format!("unknown joint \"{}\"", p.joint),
+            ));
         }
-        let key = if p.a < p.b { (p.a.as_str(), p.b.as_str()) } else { (p.b.as_str(), p.a.as_str()) };
+        let key = if p.a < p.b {
+            (p.a.as_str(), p.b.as_str())
+        } else {
+            (p.b.as_str(), p.a.as_str())
+        };
         if !seen.insert(key) {
-            return Err(err(path, format!("pair \"{}\"–\"{}\" is listed twice", p.a, p.b)));
+            return Err(err(
+                path,
+                format!("pair \"{}\"–\"{}\" is listed twice", p.a, p.b),
+            ));
         }
     }
     Ok(())
@@ -292,12 +352,18 @@ fn validate_control(c: &Control) -> R {
     }
     finite("control.dt_factor", c.dt_factor)?;
     if !(c.dt_factor > 0.0 && c.dt_factor <= 0.3) {
-        return Err(err("control.dt_factor", format!("must be in (0, 0.3], got {}", c.dt_factor)));
+        return Err(err(
+            "control.dt_factor",
+            format!("must be in (0, 0.3], got {}", c.dt_factor),
+        ));
     }
     non_negative("control.damping.mass", c.damping.mass)?;
     non_negative("control.damping.contact", c.damping.contact)?;
     if c.damping.mass > 10.0 {
-        return Err(err("control.damping.mass", "must be at most 10 (a fraction of critical)"));
+        return Err(err(
+            "control.damping.mass",
+            "must be at most 10 (a fraction of critical)",
+        ));
     }
     if c.damping.contact > 1.0 {
         return Err(err(
@@ -321,7 +387,10 @@ fn validate_control(c: &Control) -> R {
         positive("control.fos.min", f.min)?;
         positive("control.fos.max", f.max)?;
         if f.max <= f.min {
-            return Err(err("control.fos.max", "must be greater than control.fos.min"));
+            return Err(err(
+                "control.fos.max",
+                "must be greater than control.fos.min",
+            ));
         }
         if f.max_trials == 0 {
             return Err(err("control.fos.max_trials", "must be >= 1"));

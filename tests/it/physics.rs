@@ -11,13 +11,24 @@ const G: f64 = 9.81;
 /// Runs a scene document given as a JSON value.
 pub fn run_value(v: &Value, threads: Option<usize>) -> ResultDoc {
     let scene = parse_scene(&v.to_string()).unwrap_or_else(|e| panic!("scene rejected: {e}"));
-    let r = run(&scene, &RunOptions { threads, max_wall_seconds: None }, &mut NoObserver).expect("run");
+    let r = run(
+        &scene,
+        &RunOptions {
+            threads,
+            max_wall_seconds: None,
+        },
+        &mut NoObserver,
+    )
+    .expect("run");
     assert!(r.is_finite(), "result has non-finite numbers");
     r
 }
 
 fn block<'a>(r: &'a ResultDoc, id: &str) -> &'a slopedem::result::BlockResult {
-    r.blocks.iter().find(|b| b.id == id).expect("block in result")
+    r.blocks
+        .iter()
+        .find(|b| b.id == id)
+        .expect("block in result")
 }
 
 fn norm(v: [f64; 3]) -> f64 {
@@ -65,7 +76,10 @@ fn sliding_block_matches_half_a_t_squared_and_transient_shrinks_with_kn() {
         errors.push(err);
     }
     assert!(errors[1] < 0.01, "kn 1e10 within 1%: {}", errors[1]);
-    assert!(errors[2] < errors[1] && errors[1] < errors[0], "start-up transient shrinks as kn grows: {errors:?}");
+    assert!(
+        errors[2] < errors[1] && errors[1] < errors[0],
+        "start-up transient shrinks as kn grows: {errors:?}"
+    );
 }
 
 #[test]
@@ -74,14 +88,24 @@ fn stuck_block_creeps_less_than_0_1_mm_with_mass_damping() {
     v["control"]["damping"] = json!({"mass": 0.1});
     let r = run_value(&v, None);
     let b = block(&r, "b1");
-    println!("damped creep {:.3e} m, sliding {}, first {:?}", b.displacement[0], b.sliding, b.first_sliding_step);
-    assert!(b.displacement[0].abs() < 1e-4, "creep {}", b.displacement[0]);
+    println!(
+        "damped creep {:.3e} m, sliding {}, first {:?}",
+        b.displacement[0], b.sliding, b.first_sliding_step
+    );
+    assert!(
+        b.displacement[0].abs() < 1e-4,
+        "creep {}",
+        b.displacement[0]
+    );
     assert!(!b.sliding);
     // Undamped, the sudden load rocks the cube on its 4 LPs and it walks a little: report it.
     let r = run_value(&incline(30.0, 35.0, 1.0, 1.0, 1e10, 5e9), None);
     let walk = block(&r, "b1").displacement[0];
     println!("undamped walk {walk:.3e} m");
-    assert!(walk.abs() < 2e-3, "undamped walk stays sub-millimetric-ish: {walk}");
+    assert!(
+        walk.abs() < 2e-3,
+        "undamped walk stays sub-millimetric-ish: {walk}"
+    );
 }
 
 #[test]
@@ -90,12 +114,19 @@ fn frictionless_block_accelerates_at_g_sin_theta() {
     let b = block(&r, "b1");
     let exact = 0.5 * G * 0.5 * r.time * r.time;
     let err = (b.displacement[0] - exact).abs() / exact;
-    println!("frictionless: {:.6} vs {exact:.6}, error {err:.2e}", b.displacement[0]);
+    println!(
+        "frictionless: {:.6} vs {exact:.6}, error {err:.2e}",
+        b.displacement[0]
+    );
     assert!(err < 0.01);
     // No shear force at all: the velocity along the slope is g·sin θ·t to round-off
     // (the normal transient does not leak into it).
     let v_exact = G * 0.5 * r.time;
-    assert!((b.velocity[0] - v_exact).abs() / v_exact < 1e-9, "{} vs {v_exact}", b.velocity[0]);
+    assert!(
+        (b.velocity[0] - v_exact).abs() / v_exact < 1e-9,
+        "{} vs {v_exact}",
+        b.velocity[0]
+    );
     assert!(b.sliding);
 }
 
@@ -123,7 +154,10 @@ fn cohesive_block_sticks_below_capacity_and_slides_frictionally_after_failure() 
     // with capacity twice the driving force the slab sticks.
     let r = run_value(&cohesive_incline(cohesion_for(2.0)), None);
     let b = block(&r, "b1");
-    println!("capacity 2.0 x drive: displacement {:.3e}", b.displacement[0]);
+    println!(
+        "capacity 2.0 x drive: displacement {:.3e}",
+        b.displacement[0]
+    );
     assert!(b.displacement[0].abs() < 1e-5);
     assert!(!b.sliding && b.first_sliding_step.is_none());
     // Capacity below the driving force: it fails, loses its cohesion for good, and slides with
@@ -132,7 +166,10 @@ fn cohesive_block_sticks_below_capacity_and_slides_frictionally_after_failure() 
     let b = block(&r, "b1");
     let exact = sliding_displacement(30.0, 20.0, r.time);
     let err = (b.displacement[0] - exact).abs() / exact;
-    println!("capacity 0.8 x drive: displacement {:.6} vs {exact:.6}, error {err:.3e}", b.displacement[0]);
+    println!(
+        "capacity 0.8 x drive: displacement {:.6} vs {exact:.6}, error {err:.3e}",
+        b.displacement[0]
+    );
     assert!(b.sliding);
     assert!(err < 0.01);
 }
@@ -149,9 +186,20 @@ fn four_regimes_of_a_block_on_an_incline() {
     let slide = run_value(&incline(30.0, 20.0, 1.0, 1.0, 1e10, 5e9), None);
     let topple = run_value(&incline(30.0, 40.0, 0.5, 2.0, 1e10, 5e9), None);
     let both = run_value(&incline(30.0, 20.0, 0.5, 2.0, 1e10, 5e9), None);
-    for (name, r) in [("stable", &stable), ("slide", &slide), ("topple", &topple), ("slide+topple", &both)] {
+    for (name, r) in [
+        ("stable", &stable),
+        ("slide", &slide),
+        ("topple", &topple),
+        ("slide+topple", &both),
+    ] {
         let b = block(r, "b1");
-        println!("{name}: disp {:?} rot {:.4} sliding {} first {:?}", b.displacement, rotation_angle(r), b.sliding, b.first_sliding_step);
+        println!(
+            "{name}: disp {:?} rot {:.4} sliding {} first {:?}",
+            b.displacement,
+            rotation_angle(r),
+            b.sliding,
+            b.first_sliding_step
+        );
     }
     assert!(rotation_angle(&stable) < 1e-3 && block(&stable, "b1").displacement[0].abs() < 1e-3);
     assert!(!block(&stable, "b1").sliding);
@@ -164,15 +212,29 @@ fn four_regimes_of_a_block_on_an_incline() {
     // transient (gravity switched on at once, t < 0.1 s) makes the LPs slip early; after it,
     // no record is flagged until the block has turned well over.
     let flagged_after = |r: &ResultDoc, t0: f64| {
-        r.energy.iter().find(|e| e.time > t0 && e.sliding_blocks > 0).map(|e| e.time)
+        r.energy
+            .iter()
+            .find(|e| e.time > t0 && e.sliding_blocks > 0)
+            .map(|e| e.time)
     };
-    assert_eq!(flagged_after(&topple, 0.1), None, "pure toppling never slips");
+    assert_eq!(
+        flagged_after(&topple, 0.1),
+        None,
+        "pure toppling never slips"
+    );
     let t_slip = flagged_after(&both, 0.1).expect("the pivot slips within 0.5 s");
     let mut early = incline(30.0, 20.0, 0.5, 2.0, 1e10, 5e9);
     early["control"]["duration"] = json!(t_slip);
     let e = run_value(&early, None);
-    println!("slide+topple: pivot first slips at t = {t_slip:.3} s, rotation then {:.4} rad", rotation_angle(&e));
-    assert!(rotation_angle(&e) > 0.1, "turned before the pivot slips: {}", rotation_angle(&e));
+    println!(
+        "slide+topple: pivot first slips at t = {t_slip:.3} s, rotation then {:.4} rad",
+        rotation_angle(&e)
+    );
+    assert!(
+        rotation_angle(&e) > 0.1,
+        "turned before the pivot slips: {}",
+        rotation_angle(&e)
+    );
 }
 
 #[test]
@@ -183,24 +245,50 @@ fn lp_refine_decides_near_the_toppling_threshold_the_exact_way() {
     let mut v = incline(30.0, 40.0, 0.8, 1.0, 1e10, 5e9);
     v["contacts"] = json!({"lp_refine": 1});
     let fine = run_value(&v, None);
-    println!("coarse rot {:.4}, warnings {:?}", rotation_angle(&coarse), coarse.diagnostics.warnings);
+    println!(
+        "coarse rot {:.4}, warnings {:?}",
+        rotation_angle(&coarse),
+        coarse.diagnostics.warnings
+    );
     println!("refined rot {:.5}", rotation_angle(&fine));
     assert!(rotation_angle(&coarse) > 0.05, "4 LPs topple");
-    assert!(coarse.diagnostics.warnings.iter().any(|w| w.contains("lp_refine >= 1")));
-    assert!(rotation_angle(&fine) < 1e-3, "refined LPs stand, as the exact block");
-    assert!(!fine.diagnostics.warnings.iter().any(|w| w.contains("lumped points")));
+    assert!(coarse
+        .diagnostics
+        .warnings
+        .iter()
+        .any(|w| w.contains("lp_refine >= 1")));
+    assert!(
+        rotation_angle(&fine) < 1e-3,
+        "refined LPs stand, as the exact block"
+    );
+    assert!(!fine
+        .diagnostics
+        .warnings
+        .iter()
+        .any(|w| w.contains("lumped points")));
 }
 
 #[test]
 fn stack_of_five_settles_to_the_series_spring_solution() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/stack-of-five.json")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/stack-of-five.json"
+    ))
+    .unwrap();
     let expect: Value = serde_json::from_str(
-        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/stack-of-five.expect.json")).unwrap(),
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/examples/stack-of-five.expect.json"
+        ))
+        .unwrap(),
     )
     .unwrap();
     let v: Value = serde_json::from_str(&text).unwrap();
     let r = run_value(&v, None);
-    println!("stack: outcome {:?}, {} steps, {}", r.outcome, r.steps, r.stop_reason);
+    println!(
+        "stack: outcome {:?}, {} steps, {}",
+        r.outcome, r.steps, r.stop_reason
+    );
     assert_eq!(r.outcome, Outcome::Stable);
     assert!(r.stop_reason.contains("E'k"));
     // Own formula: block k settles by Σ_{j ≤ k} W_above(j)/(kn·A), W_above(j) = (5 − j)·W.
@@ -211,7 +299,10 @@ fn stack_of_five_settles_to_the_series_spring_solution() {
         let id = format!("s{k}");
         let got = block(&r, &id).displacement[2];
         let file = expect["settlement"][&id].as_f64().unwrap();
-        assert!((exact - file).abs() < 1e-9 * exact.abs(), "expect file agrees with the formula");
+        assert!(
+            (exact - file).abs() < 1e-9 * exact.abs(),
+            "expect file agrees with the formula"
+        );
         let err = (got - exact).abs() / exact.abs();
         println!("{id}: {got:.6e} vs {exact:.6e} ({err:.2e})");
         assert!(err < 0.01);
@@ -299,7 +390,11 @@ fn fixed_dt_three_times_critical_diverges_with_a_finite_result() {
         println!("theta {theta}: {}", r.stop_reason);
         assert_eq!(r.outcome, Outcome::Diverged);
         assert!(r.stop_reason.contains("step") && r.stop_reason.contains("\"b1\""));
-        assert!(r.diagnostics.warnings.iter().any(|w| w.contains("above the critical time step")));
+        assert!(r
+            .diagnostics
+            .warnings
+            .iter()
+            .any(|w| w.contains("above the critical time step")));
         assert!(r.is_finite());
         // It stopped early, at the step it names, rather than running on into overflow.
         assert!(r.steps < 1000, "stopped at step {}", r.steps);
@@ -333,13 +428,20 @@ fn free_box_keeps_angular_momentum_and_energy_and_precesses_at_the_analytic_rate
     let w = nalgebra::Vector3::from(b.angular_velocity);
     let l = iw * w;
     let e = 0.5 * l.dot(&w);
-    println!("t {} s in {} steps: |L| {:.12e} vs {:.12e}, E {e:.12e} vs {e0:.12e}", r.time, r.steps, l.norm(), l0.norm());
+    println!(
+        "t {} s in {} steps: |L| {:.12e} vs {:.12e}, E {e:.12e} vs {e0:.12e}",
+        r.time,
+        r.steps,
+        l.norm(),
+        l0.norm()
+    );
     assert!((l - l0).norm() / l0.norm() < 1e-6);
     assert!((e - e0).abs() / e0 < 1e-6);
     // Precession: the body's symmetry axis turns about L at |L|/I1.
     let rate = l0.norm() / i1;
     let axis = nalgebra::Unit::new_normalize(l0);
-    let expect = nalgebra::Rotation3::from_axis_angle(&axis, rate * r.time) * nalgebra::Vector3::z();
+    let expect =
+        nalgebra::Rotation3::from_axis_angle(&axis, rate * r.time) * nalgebra::Vector3::z();
     let got = rm * nalgebra::Vector3::z();
     println!("symmetry axis {got:?} vs {expect:?}");
     assert!((got - expect).norm() < 1e-6);
@@ -368,12 +470,23 @@ fn grid_scene(n: usize, ks_over_kn: f64) -> Value {
 #[test]
 fn grid_with_ks_equal_kn_is_stable_at_the_automatic_dt() {
     let r = run_value(&grid_scene(5, 1.0), None);
-    println!("5x5x5: {} contacts, {} LPs, dt {:e}, {} steps, peak Ek {:e}, outcome {:?}",
-        r.diagnostics.contacts, r.diagnostics.lumped_points, r.dt, r.steps, r.diagnostics.peak_kinetic, r.outcome);
+    println!(
+        "5x5x5: {} contacts, {} LPs, dt {:e}, {} steps, peak Ek {:e}, outcome {:?}",
+        r.diagnostics.contacts,
+        r.diagnostics.lumped_points,
+        r.dt,
+        r.steps,
+        r.diagnostics.peak_kinetic,
+        r.outcome
+    );
     assert_eq!(r.diagnostics.contacts, 3 * 25 * 4 + 25);
     assert_ne!(r.outcome, Outcome::Diverged);
     // Bounded: the energy gravity could supply over the settlement is tiny.
-    let top = r.blocks.iter().map(|b| b.displacement[2].abs()).fold(0.0, f64::max);
+    let top = r
+        .blocks
+        .iter()
+        .map(|b| b.displacement[2].abs())
+        .fold(0.0, f64::max);
     assert!(top < 1e-4, "settlement stays elastic-small: {top}");
 }
 
@@ -400,7 +513,8 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
             continue;
         }
         let scene_path = path.with_file_name(name.replace(".expect.json", ".json"));
-        let v: Value = serde_json::from_str(&std::fs::read_to_string(&scene_path).unwrap()).unwrap();
+        let v: Value =
+            serde_json::from_str(&std::fs::read_to_string(&scene_path).unwrap()).unwrap();
         let expect: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         let r = run_value(&v, None);
         n += 1;
@@ -413,16 +527,29 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
                 // Check against the file's acceleration at the result's own time.
                 let exact = 0.5 * accel * r.time * r.time;
                 if d > 0.0 {
-                    assert!((b.displacement[axis] - exact).abs() / exact < 0.01, "{name}: {} vs {exact}", b.displacement[axis]);
+                    assert!(
+                        (b.displacement[axis] - exact).abs() / exact < 0.01,
+                        "{name}: {} vs {exact}",
+                        b.displacement[axis]
+                    );
                 } else {
-                    assert!(b.displacement[axis].abs() < 1e-4, "{name}: {}", b.displacement[axis]);
+                    assert!(
+                        b.displacement[axis].abs() < 1e-4,
+                        "{name}: {}",
+                        b.displacement[axis]
+                    );
                 }
             }
             if let Some(s) = expect.get("sliding").and_then(Value::as_bool) {
                 assert_eq!(b.sliding, s, "{name}: sliding flag");
             }
             if let Some(t) = expect.get("topples").and_then(Value::as_bool) {
-                assert_eq!(norm(b.rotation) > 0.05, t, "{name}: topples (rotation {})", norm(b.rotation));
+                assert_eq!(
+                    norm(b.rotation) > 0.05,
+                    t,
+                    "{name}: topples (rotation {})",
+                    norm(b.rotation)
+                );
             }
             if expect.get("slides").and_then(Value::as_bool) == Some(false) {
                 assert!(!b.sliding, "{name}: does not slide");
@@ -432,7 +559,10 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
             for (id, want) in s {
                 let want = want.as_f64().unwrap();
                 let got = block(&r, id).displacement[2];
-                assert!((got - want).abs() / want.abs() < 0.01, "{name} {id}: {got} vs {want}");
+                assert!(
+                    (got - want).abs() / want.abs() < 0.01,
+                    "{name} {id}: {got} vs {want}"
+                );
             }
         }
         if let Some(o) = expect.get("outcome").and_then(Value::as_str) {

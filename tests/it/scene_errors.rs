@@ -78,7 +78,9 @@ fn duplicate_ids_density_friction_and_numbers() {
     v["joints"]["default"]["friction_deg"] = json!(89.0);
     parse_scene(&v.to_string()).unwrap();
     // A number too large for f64 is not finite: rejected at its path.
-    let text = base().to_string().replace("\"duration\":0.1", "\"duration\":1e999");
+    let text = base()
+        .to_string()
+        .replace("\"duration\":0.1", "\"duration\":1e999");
     let e = parse_scene(&text).unwrap_err();
     assert!(e.path.starts_with("control"), "{e}");
     let mut v = base();
@@ -156,7 +158,11 @@ fn slopedem_run_exits_2_with_the_path_on_a_rejected_scene() {
     v["joints"]["default"]["friction_deg"] = json!(95);
     let path = dir.path().join("bad.json");
     std::fs::write(&path, v.to_string()).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem")).arg("run").arg(&path).output().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem"))
+        .arg("run")
+        .arg(&path)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("joints.default.friction_deg"), "{err}");
@@ -172,8 +178,13 @@ fn slopedem_run_writes_the_result_document() {
         .arg(&out_path)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let r: slopedem::result::ResultDoc = serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: slopedem::result::ResultDoc =
+        serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
     assert_eq!(r.outcome.as_str(), "unconverged");
     assert!(r.blocks.iter().any(|b| b.id == "b1" && b.sliding));
 }
