@@ -426,7 +426,7 @@ components:
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
-          example: { error: { code: invalid_scene, message: "friction_deg must be in [0, 90)", path: joints.default.friction_deg } }
+          example: { error: { code: invalid_scene, message: "friction angle must be in [0, 90) degrees, got 95", path: joints.default.friction_deg } }
     InternalError:
       description: The database or the server failed; details are in the server log.
       content:

@@ -31,7 +31,7 @@ pub struct ServeArgs {
     /// Jobs run at a time.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=256))]
     pub workers: u32,
-    /// Solver threads shared by the running jobs (default: all cores).
+    /// Solver threads per running job (default: all cores).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
     /// Wall-time limit per job in seconds; a job over it ends as failed (the scene's
@@ -215,6 +215,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
             }),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
     let config = ServiceConfig::from(args);
     if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
