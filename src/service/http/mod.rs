@@ -21,6 +21,7 @@ use axum::handler::Handler;
 use axum::http::{header, Method, Uri};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
+use axum::routing::MethodRouter;
 use axum::Router;
 use std::sync::Arc;
 use tokio::sync::Notify;
@@ -65,26 +66,13 @@ impl Routes {
         }
     }
 
-    fn add<H, T>(mut self, method: Method, path: &'static str, handler: H) -> Routes
-    where
-        H: Handler<T, AppState>,
-        T: 'static,
-    {
-        let filter = match method {
-            Method::GET => axum::routing::get(handler),
-            Method::POST => axum::routing::post(handler),
-            Method::PUT => axum::routing::put(handler),
-            Method::DELETE => axum::routing::delete(handler),
-            _ => axum::routing::any(handler),
-        };
-        self.router = self.router.route(path, filter);
-        let method = match method {
-            Method::GET => "GET",
-            Method::POST => "POST",
-            Method::PUT => "PUT",
-            Method::DELETE => "DELETE",
-            _ => "ANY",
-        };
+    fn add(
+        mut self,
+        method: &'static str,
+        path: &'static str,
+        route: MethodRouter<AppState>,
+    ) -> Routes {
+        self.router = self.router.route(path, route);
         self.table.push(RouteSpec {
             method,
             path,
@@ -99,7 +87,7 @@ impl Routes {
         path: &'static str,
         handler: H,
     ) -> Routes {
-        self.add(Method::GET, path, handler)
+        self.add("GET", path, axum::routing::get(handler))
     }
 
     /// Adds a POST route.
@@ -108,7 +96,7 @@ impl Routes {
         path: &'static str,
         handler: H,
     ) -> Routes {
-        self.add(Method::POST, path, handler)
+        self.add("POST", path, axum::routing::post(handler))
     }
 }
 
