@@ -11,35 +11,377 @@
 //!   tensile strength are lost for good once the LP slips or opens;
 //! - contact damping (optional): −cn·v_n·n − cs·v_t on closed LPs, within the strength.
 //!
-//! The LPs of a contact are processed [`LANES`] at a time, branch-free (selects instead of
-//! branches), so that the compiler maps the lanes onto SIMD registers; lane sums are taken
-//! in a fixed order, so results do not depend on the chunking or the thread count.
+//! The LPs of a contact are processed [`LANES`] at a time, branch-free (lane selects), by one
+//! body written once ([`lane_group!`]) and instantiated for portable lanes and, where the CPU
+//! has it, AVX2 registers ([`super::lanes`]); lane sums are taken in a fixed order, so the
+//! results do not depend on the chunking, the thread count or the instruction set.
 //!
 //! The const parameters are the [`super::StepPlan`]'s choices: ROT (rotation), COH
 //! (cohesion/tension), CD (contact damping), TRACK (slip flags and elastic energy, on check
 //! steps only).
 
+#[cfg(target_arch = "x86_64")]
+use super::lanes::{F4, MF4};
+use super::lanes::{M4, P4};
 use super::model::{BlockState, Contacts, LumpedPoints, LANES};
 use super::par::SharedMut;
 use super::v3::*;
 use rayon::prelude::*;
 
-type L = [f64; LANES];
-
-#[inline(always)]
-fn ld(v: &[f64], i: usize) -> L {
-    v[i..i + LANES].try_into().expect("lane group in bounds")
+/// Everything one parallel task of the contact pass reads or writes (disjoint ranges).
+#[derive(Clone, Copy)]
+struct Ctx<'a> {
+    force: SharedMut<[f64; 3]>,
+    moment_a: SharedMut<[f64; 3]>,
+    moment_b: SharedMut<[f64; 3]>,
+    slipping: SharedMut<u8>,
+    elastic: SharedMut<f64>,
+    dissipated: SharedMut<f64>,
+    sx: SharedMut<f64>,
+    sy: SharedMut<f64>,
+    sz: SharedMut<f64>,
+    cohesion: SharedMut<f64>,
+    tension: SharedMut<f64>,
+    ca: &'a [u32],
+    cb: &'a [u32],
+    normal: &'a [[f64; 3]],
+    tan_phi: &'a [f64],
+    lp_start: &'a [u32],
+    loaded_gap: &'a [f64],
+    ra: &'a [Vec<f64>; 3],
+    rb: &'a [Vec<f64>; 3],
+    kn: &'a [f64],
+    ks: &'a [f64],
+    cn: &'a [f64],
+    cs: &'a [f64],
+    pos: &'a [[f64; 3]],
+    rot: &'a [[f64; 9]],
+    vel: &'a [[f64; 3]],
+    omega: &'a [[f64; 3]],
+    chunks: &'a [usize],
+    dt_shear: f64,
 }
 
-/// A lane array from a per-lane expression.
-#[inline(always)]
-fn lmap(f: impl Fn(usize) -> f64) -> L {
-    std::array::from_fn(f)
+/// Whether this CPU runs the AVX2 instantiation of the kernel. `SLOPEDEM_PORTABLE_KERNEL=1`
+/// forces the portable one (used to check that both give the same bits).
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static DETECTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        *DETECTED.get_or_init(|| {
+            is_x86_feature_detected!("avx2")
+                && std::env::var_os("SLOPEDEM_PORTABLE_KERNEL").is_none()
+        })
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
-#[inline(always)]
-fn st(v: &mut [f64], i: usize, x: L) {
-    v[i..i + LANES].copy_from_slice(&x);
+/// One group of [`LANES`] lumped points of the current contact: reads their state at `l`
+/// (global) / `j` (chunk-local), writes their new state, and adds their force and moments to
+/// the contact's sums. `$V`/`$M` are the lane and mask types.
+macro_rules! lane_group {
+    ($V:ident, $M:ident, $x:ident, $g:ident, $l:ident, $j:ident, $sums:ident,
+     $sx:ident, $sy:ident, $sz:ident, $cohesion:ident, $tension:ident) => {{
+        let ctx = $x;
+        let g = &$g;
+        let (l, j) = ($l, $j);
+        let s = |x: f64| $V::splat(x);
+        let (rax, ray, raz) = (
+            $V::load(&ctx.ra[0], l),
+            $V::load(&ctx.ra[1], l),
+            $V::load(&ctx.ra[2], l),
+        );
+        let (rbx, rby, rbz) = (
+            $V::load(&ctx.rb[0], l),
+            $V::load(&ctx.rb[1], l),
+            $V::load(&ctx.rb[2], l),
+        );
+        let knl = $V::load(ctx.kn, l);
+        let ksl = $V::load(ctx.ks, l);
+        let (mut fsx, mut fsy, mut fsz) = ($V::load($sx, j), $V::load($sy, j), $V::load($sz, j));
+        let zero = s(0.0);
+        let one = s(1.0);
+        let (coh, ten) = if COH {
+            ($V::load($cohesion, j), $V::load($tension, j))
+        } else {
+            (zero, zero)
+        };
+        let (aax, aay, aaz, abx, aby, abz);
+        if ROT {
+            let (r, t) = (&g.ra_m, &g.rb_m);
+            aax = s(r[0]).mul(rax).add(s(r[1]).mul(ray)).add(s(r[2]).mul(raz));
+            aay = s(r[3]).mul(rax).add(s(r[4]).mul(ray)).add(s(r[5]).mul(raz));
+            aaz = s(r[6]).mul(rax).add(s(r[7]).mul(ray)).add(s(r[8]).mul(raz));
+            abx = s(t[0]).mul(rbx).add(s(t[1]).mul(rby)).add(s(t[2]).mul(rbz));
+            aby = s(t[3]).mul(rbx).add(s(t[4]).mul(rby)).add(s(t[5]).mul(rbz));
+            abz = s(t[6]).mul(rbx).add(s(t[7]).mul(rby)).add(s(t[8]).mul(rbz));
+        } else {
+            (aax, aay, aaz, abx, aby, abz) = (rax, ray, raz, rbx, rby, rbz);
+        }
+        let n = g.n;
+        let (nx, ny, nz) = (s(n[0]), s(n[1]), s(n[2]));
+        let dx = s(g.dx0[0]).add(aax).sub(abx);
+        let dy = s(g.dx0[1]).add(aay).sub(aby);
+        let dz = s(g.dx0[2]).add(aaz).sub(abz);
+        let delta = nx.mul(dx).add(ny.mul(dy)).add(nz.mul(dz));
+        let fn_el = knl.mul(delta);
+        let open: $M = if COH {
+            fn_el.lt(zero.sub(ten))
+        } else {
+            delta.lt(zero)
+        };
+        // Relative velocity of b's material point with respect to a's.
+        let (vx, vy, vz) = if ROT {
+            let (va, vb, wa, wb) = (g.va, g.vb, g.wa, g.wb);
+            (
+                s(vb[0])
+                    .add(s(wb[1]).mul(abz))
+                    .sub(s(wb[2]).mul(aby))
+                    .sub(s(va[0]).add(s(wa[1]).mul(aaz)).sub(s(wa[2]).mul(aay))),
+                s(vb[1])
+                    .add(s(wb[2]).mul(abx))
+                    .sub(s(wb[0]).mul(abz))
+                    .sub(s(va[1]).add(s(wa[2]).mul(aax)).sub(s(wa[0]).mul(aaz))),
+                s(vb[2])
+                    .add(s(wb[0]).mul(aby))
+                    .sub(s(wb[1]).mul(abx))
+                    .sub(s(va[2]).add(s(wa[0]).mul(aay)).sub(s(wa[1]).mul(aax))),
+            )
+        } else {
+            (
+                s(g.vb[0] - g.va[0]),
+                s(g.vb[1] - g.va[1]),
+                s(g.vb[2] - g.va[2]),
+            )
+        };
+        let vn = nx.mul(vx).add(ny.mul(vy)).add(nz.mul(vz));
+        let (tx, ty, tz) = (vx.sub(nx.mul(vn)), vy.sub(ny.mul(vn)), vz.sub(nz.mul(vn)));
+        if ROT {
+            // Keep the stored shear force in the current contact plane.
+            let sn = nx.mul(fsx).add(ny.mul(fsy)).add(nz.mul(fsz));
+            fsx = fsx.sub(nx.mul(sn));
+            fsy = fsy.sub(ny.mul(sn));
+            fsz = fsz.sub(nz.mul(sn));
+        }
+        let kdt = ksl.mul(s(ctx.dt_shear));
+        fsx = fsx.sub(tx.mul(kdt));
+        fsy = fsy.sub(ty.mul(kdt));
+        fsz = fsz.sub(tz.mul(kdt));
+        let limit = coh.add(s(g.mu).mul(fn_el.max(zero)));
+        let s2 = fsx.mul(fsx).add(fsy.mul(fsy)).add(fsz.mul(fsz));
+        let slip: $M = s2.gt(limit.mul(limit));
+        let mag = s2.sqrt();
+        let keep = $V::select(open, zero, one);
+        let sc = $V::select(slip, limit.div(mag), one).mul(keep);
+        // Work of the plastic slip (|F_trial| − limit)/ks at the limit force.
+        let dw = $V::select(slip.and_not(open), limit.mul(mag.sub(limit)).div(ksl), zero);
+        fsx = fsx.mul(sc);
+        fsy = fsy.mul(sc);
+        fsz = fsz.mul(sc);
+        let fn_eff = fn_el.mul(keep);
+        let (mut fx, mut fy, mut fz) = (
+            nx.mul(fn_eff).add(fsx),
+            ny.mul(fn_eff).add(fsy),
+            nz.mul(fn_eff).add(fsz),
+        );
+        let lost = slip.or(open);
+        let ten_out = if COH {
+            $V::select(lost, zero, ten)
+        } else {
+            zero
+        };
+        if COH {
+            $V::select(lost, zero, coh).store($cohesion, j);
+            ten_out.store($tension, j);
+        }
+        if CD {
+            // Dashpots act within the strength: the normal total never pulls beyond the
+            // remaining tensile strength, and a slipping LP carries exactly its Mohr–Coulomb
+            // limit, so sliding stays frictional.
+            let (cnl, csl) = ($V::load(ctx.cn, l), $V::load(ctx.cs, l));
+            let fn_d = fn_el.sub(cnl.mul(vn)).max(zero.sub(ten_out)).mul(keep);
+            let (ddx, ddy, ddz) = (
+                fsx.sub(csl.mul(tx)),
+                fsy.sub(csl.mul(ty)),
+                fsz.sub(csl.mul(tz)),
+            );
+            let d2 = ddx.mul(ddx).add(ddy.mul(ddy)).add(ddz.mul(ddz));
+            let capped = $V::select(d2.gt(limit.mul(limit)), limit.div(d2.sqrt()), one);
+            let cap = $V::select(lost, zero, capped);
+            let own = $V::select(slip, one, zero);
+            fx = nx.mul(fn_d).add(fsx.mul(own)).add(ddx.mul(cap));
+            fy = ny.mul(fn_d).add(fsy.mul(own)).add(ddy.mul(cap));
+            fz = nz.mul(fn_d).add(fsz.mul(own)).add(ddz.mul(cap));
+        }
+        fsx.store($sx, j);
+        fsy.store($sy, j);
+        fsz.store($sz, j);
+        // Moments of the lane forces about the two centroids.
+        let (mbx, mby, mbz) = (
+            aby.mul(fz).sub(abz.mul(fy)),
+            abz.mul(fx).sub(abx.mul(fz)),
+            abx.mul(fy).sub(aby.mul(fx)),
+        );
+        let (max_, may, maz) = (
+            aay.mul(fz).sub(aaz.mul(fy)),
+            aaz.mul(fx).sub(aax.mul(fz)),
+            aax.mul(fy).sub(aay.mul(fx)),
+        );
+        let (fx, fy, fz) = (fx.to_array(), fy.to_array(), fz.to_array());
+        let dw = dw.to_array();
+        let (mb, ma) = if ROT {
+            (
+                [mbx.to_array(), mby.to_array(), mbz.to_array()],
+                [max_.to_array(), may.to_array(), maz.to_array()],
+            )
+        } else {
+            ([[0.0; 4]; 3], [[0.0; 4]; 3])
+        };
+        for q in 0..LANES {
+            $sums.f = add($sums.f, [fx[q], fy[q], fz[q]]);
+            if ROT {
+                $sums.mb = add($sums.mb, [mb[0][q], mb[1][q], mb[2][q]]);
+                $sums.ma = sub($sums.ma, [ma[0][q], ma[1][q], ma[2][q]]);
+            }
+            $sums.diss += dw[q];
+        }
+        if TRACK {
+            let (knl, ksl, delta, fn_eff) = (
+                knl.to_array(),
+                ksl.to_array(),
+                delta.to_array(),
+                fn_eff.to_array(),
+            );
+            let (sxa, sya, sza) = (fsx.to_array(), fsy.to_array(), fsz.to_array());
+            let (open, slip) = (open.to_array(), slip.to_array());
+            for q in 0..LANES {
+                let real = knl[q] > 0.0;
+                let ks_inv = if ksl[q] > 0.0 { 1.0 / ksl[q] } else { 0.0 };
+                let ss = sxa[q] * sxa[q] + sya[q] * sya[q] + sza[q] * sza[q];
+                if real {
+                    $sums.elastic += 0.5 * fn_eff[q] * delta[q] + 0.5 * ss * ks_inv;
+                }
+                let loaded = real && !open[q] && delta[q].abs() > g.gap_min;
+                $sums.loaded += loaded as u32;
+                $sums.slipping += (loaded && slip[q]) as u32;
+            }
+        }
+    }};
+}
+
+/// Per-contact values shared by its LP groups.
+struct ContactFrame {
+    ra_m: [f64; 9],
+    rb_m: [f64; 9],
+    n: [f64; 3],
+    dx0: [f64; 3],
+    va: [f64; 3],
+    vb: [f64; 3],
+    wa: [f64; 3],
+    wb: [f64; 3],
+    mu: f64,
+    gap_min: f64,
+}
+
+/// Per-contact sums over its LPs.
+#[derive(Default)]
+struct Sums {
+    f: [f64; 3],
+    ma: [f64; 3],
+    mb: [f64; 3],
+    diss: f64,
+    elastic: f64,
+    loaded: u32,
+    slipping: u32,
+}
+
+macro_rules! chunk_body {
+    ($V:ident, $M:ident, $x:ident, $k:ident) => {{
+        let x = $x;
+        let (c0, c1) = (x.chunks[$k], x.chunks[$k + 1]);
+        let (l0, l1) = (x.lp_start[c0] as usize, x.lp_start[c1] as usize);
+        // SAFETY: chunks are disjoint contact ranges, and their LP ranges are disjoint too
+        // (lp_start is increasing); each task touches only its own ranges.
+        let (force, moment_a, moment_b, slipping, elastic, dissipated) = unsafe {
+            (
+                x.force.range(c0, c1),
+                x.moment_a.range(c0, c1),
+                x.moment_b.range(c0, c1),
+                x.slipping.range(c0, c1),
+                x.elastic.range(c0, c1),
+                x.dissipated.range(c0, c1),
+            )
+        };
+        let (sx, sy, sz) = unsafe { (x.sx.range(l0, l1), x.sy.range(l0, l1), x.sz.range(l0, l1)) };
+        let (cohesion, tension) = if COH {
+            unsafe { (x.cohesion.range(l0, l1), x.tension.range(l0, l1)) }
+        } else {
+            (&mut [][..], &mut [][..])
+        };
+        for ci in c0..c1 {
+            let (ia, ib) = (x.ca[ci] as usize, x.cb[ci] as usize);
+            let ra_m = x.rot[ia];
+            let g = ContactFrame {
+                ra_m,
+                rb_m: x.rot[ib],
+                n: if ROT {
+                    mat_vec(&ra_m, x.normal[ci])
+                } else {
+                    x.normal[ci]
+                },
+                dx0: sub(x.pos[ia], x.pos[ib]),
+                va: x.vel[ia],
+                vb: x.vel[ib],
+                wa: if ROT { x.omega[ia] } else { [0.0; 3] },
+                wb: if ROT { x.omega[ib] } else { [0.0; 3] },
+                mu: x.tan_phi[ci],
+                gap_min: x.loaded_gap[ci],
+            };
+            let mut sums = Sums::default();
+            let mut l = x.lp_start[ci] as usize;
+            while l < x.lp_start[ci + 1] as usize {
+                let j = l - l0;
+                lane_group!($V, $M, x, g, l, j, sums, sx, sy, sz, cohesion, tension);
+                l += LANES;
+            }
+            let o = ci - c0;
+            force[o] = sums.f;
+            if ROT {
+                moment_a[o] = sums.ma;
+                moment_b[o] = sums.mb;
+            }
+            dissipated[o] += sums.diss;
+            if TRACK {
+                slipping[o] = (sums.loaded > 0 && sums.slipping == sums.loaded) as u8;
+                elastic[o] = sums.elastic;
+            }
+        }
+    }};
+}
+
+/// One parallel task on portable lanes.
+#[allow(unused_unsafe)]
+fn chunk<const ROT: bool, const COH: bool, const CD: bool, const TRACK: bool>(x: &Ctx, k: usize) {
+    // SAFETY: P4's methods have no preconditions beyond their bounds checks.
+    unsafe { chunk_body!(P4, M4, x, k) }
+}
+
+/// One parallel task on AVX2 lanes.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(unused_unsafe)]
+unsafe fn chunk_avx2<const ROT: bool, const COH: bool, const CD: bool, const TRACK: bool>(
+    x: &Ctx,
+    k: usize,
+) {
+    // SAFETY: this function only runs on CPUs with AVX2 (the caller checked).
+    unsafe { chunk_body!(F4, MF4, x, k) }
 }
 
 /// Runs the contact pass over all contacts, in parallel over the fixed `chunks`
@@ -52,266 +394,47 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
     chunks: &[usize],
     dt_shear: f64,
 ) {
-    let force = SharedMut::new(&mut c.force);
-    let moment_a = SharedMut::new(&mut c.moment_a);
-    let moment_b = SharedMut::new(&mut c.moment_b);
-    let slipping = SharedMut::new(&mut c.slipping);
-    let elastic = SharedMut::new(&mut c.elastic);
-    let dissipated = SharedMut::new(&mut c.dissipated);
     let [sx, sy, sz] = &mut lp.shear;
-    let (sx, sy, sz) = (SharedMut::new(sx), SharedMut::new(sy), SharedMut::new(sz));
-    let cohesion = SharedMut::new(&mut lp.cohesion);
-    let tension = SharedMut::new(&mut lp.tension);
-    let (ca, cb, normal, tan_phi, lp_start, loaded_gap) = (
-        &c.a,
-        &c.b,
-        &c.normal,
-        &c.tan_phi,
-        &c.lp_start,
-        &c.loaded_gap,
-    );
-    let (ra, rb, kn, ks, cn, cs) = (&lp.ra, &lp.rb, &lp.kn, &lp.ks, &lp.cn, &lp.cs);
-    let (pos, rot, vel, omega) = (&blocks.pos, &blocks.rot, &blocks.vel, &blocks.omega);
-
+    let ctx = Ctx {
+        force: SharedMut::new(&mut c.force),
+        moment_a: SharedMut::new(&mut c.moment_a),
+        moment_b: SharedMut::new(&mut c.moment_b),
+        slipping: SharedMut::new(&mut c.slipping),
+        elastic: SharedMut::new(&mut c.elastic),
+        dissipated: SharedMut::new(&mut c.dissipated),
+        sx: SharedMut::new(sx),
+        sy: SharedMut::new(sy),
+        sz: SharedMut::new(sz),
+        cohesion: SharedMut::new(&mut lp.cohesion),
+        tension: SharedMut::new(&mut lp.tension),
+        ca: &c.a,
+        cb: &c.b,
+        normal: &c.normal,
+        tan_phi: &c.tan_phi,
+        lp_start: &c.lp_start,
+        loaded_gap: &c.loaded_gap,
+        ra: &lp.ra,
+        rb: &lp.rb,
+        kn: &lp.kn,
+        ks: &lp.ks,
+        cn: &lp.cn,
+        cs: &lp.cs,
+        pos: &blocks.pos,
+        rot: &blocks.rot,
+        vel: &blocks.vel,
+        omega: &blocks.omega,
+        chunks,
+        dt_shear,
+    };
+    let avx2 = has_avx2();
     (0..chunks.len() - 1).into_par_iter().for_each(|k| {
-        let (c0, c1) = (chunks[k], chunks[k + 1]);
-        let (l0, l1) = (lp_start[c0] as usize, lp_start[c1] as usize);
-        // SAFETY: chunks are disjoint contact ranges, and their LP ranges are disjoint too
-        // (lp_start is increasing); each task touches only its own ranges.
-        let (force, moment_a, moment_b, slipping, elastic, dissipated) = unsafe {
-            (
-                force.range(c0, c1),
-                moment_a.range(c0, c1),
-                moment_b.range(c0, c1),
-                slipping.range(c0, c1),
-                elastic.range(c0, c1),
-                dissipated.range(c0, c1),
-            )
-        };
-        let (sx, sy, sz) = unsafe { (sx.range(l0, l1), sy.range(l0, l1), sz.range(l0, l1)) };
-        let (cohesion, tension) = if COH {
-            unsafe { (cohesion.range(l0, l1), tension.range(l0, l1)) }
-        } else {
-            (&mut [][..], &mut [][..])
-        };
-        for ci in c0..c1 {
-            let (ia, ib) = (ca[ci] as usize, cb[ci] as usize);
-            let (xa, xb) = (pos[ia], pos[ib]);
-            let (va, vb) = (vel[ia], vel[ib]);
-            let (wa, wb) = if ROT {
-                (omega[ia], omega[ib])
-            } else {
-                ([0.0; 3], [0.0; 3])
-            };
-            let (rma, rmb) = (&rot[ia], &rot[ib]);
-            let n = if ROT {
-                mat_vec(rma, normal[ci])
-            } else {
-                normal[ci]
-            };
-            let mu = tan_phi[ci];
-            let gap_min = loaded_gap[ci];
-            let dx0 = sub(xa, xb);
-            let mut f_tot = [0.0; 3];
-            let mut m_a = [0.0; 3];
-            let mut m_b = [0.0; 3];
-            let (mut n_loaded, mut n_slip) = (0u32, 0u32);
-            let mut e_el = 0.0;
-            let mut diss = 0.0;
-            let mut l = lp_start[ci] as usize;
-            while l < lp_start[ci + 1] as usize {
-                let j = l - l0;
-                let (rax, ray, raz) = (ld(&ra[0], l), ld(&ra[1], l), ld(&ra[2], l));
-                let (rbx, rby, rbz) = (ld(&rb[0], l), ld(&rb[1], l), ld(&rb[2], l));
-                let (knl, ksl) = (ld(kn, l), ld(ks, l));
-                let (mut fsx, mut fsy, mut fsz) = (ld(sx, j), ld(sy, j), ld(sz, j));
-                let (coh, ten) = if COH {
-                    (ld(cohesion, j), ld(tension, j))
-                } else {
-                    ([0.0; LANES], [0.0; LANES])
-                };
-                let (cnl, csl) = if CD {
-                    (ld(cn, l), ld(cs, l))
-                } else {
-                    ([0.0; LANES], [0.0; LANES])
-                };
-                // Every quantity below is a lane array; each line is one vectorisable loop.
-                let (aax, aay, aaz, abx, aby, abz);
-                if ROT {
-                    let (r, t) = (rma, rmb);
-                    aax = lmap(|q| r[0] * rax[q] + r[1] * ray[q] + r[2] * raz[q]);
-                    aay = lmap(|q| r[3] * rax[q] + r[4] * ray[q] + r[5] * raz[q]);
-                    aaz = lmap(|q| r[6] * rax[q] + r[7] * ray[q] + r[8] * raz[q]);
-                    abx = lmap(|q| t[0] * rbx[q] + t[1] * rby[q] + t[2] * rbz[q]);
-                    aby = lmap(|q| t[3] * rbx[q] + t[4] * rby[q] + t[5] * rbz[q]);
-                    abz = lmap(|q| t[6] * rbx[q] + t[7] * rby[q] + t[8] * rbz[q]);
-                } else {
-                    (aax, aay, aaz, abx, aby, abz) = (rax, ray, raz, rbx, rby, rbz);
-                }
-                let delta = lmap(|q| {
-                    n[0] * (dx0[0] + aax[q] - abx[q])
-                        + n[1] * (dx0[1] + aay[q] - aby[q])
-                        + n[2] * (dx0[2] + aaz[q] - abz[q])
-                });
-                let fn_el = lmap(|q| knl[q] * delta[q]);
-                let open: [bool; LANES] = std::array::from_fn(|q| {
-                    if COH {
-                        fn_el[q] < -ten[q]
-                    } else {
-                        delta[q] < 0.0
-                    }
-                });
-                // Relative velocity of b's material point with respect to a's.
-                let (vx, vy, vz) = if ROT {
-                    (
-                        lmap(|q| {
-                            (vb[0] + wb[1] * abz[q] - wb[2] * aby[q])
-                                - (va[0] + wa[1] * aaz[q] - wa[2] * aay[q])
-                        }),
-                        lmap(|q| {
-                            (vb[1] + wb[2] * abx[q] - wb[0] * abz[q])
-                                - (va[1] + wa[2] * aax[q] - wa[0] * aaz[q])
-                        }),
-                        lmap(|q| {
-                            (vb[2] + wb[0] * aby[q] - wb[1] * abx[q])
-                                - (va[2] + wa[0] * aay[q] - wa[1] * aax[q])
-                        }),
-                    )
-                } else {
-                    (
-                        [vb[0] - va[0]; LANES],
-                        [vb[1] - va[1]; LANES],
-                        [vb[2] - va[2]; LANES],
-                    )
-                };
-                let vn = lmap(|q| n[0] * vx[q] + n[1] * vy[q] + n[2] * vz[q]);
-                let (tx, ty, tz) = (
-                    lmap(|q| vx[q] - n[0] * vn[q]),
-                    lmap(|q| vy[q] - n[1] * vn[q]),
-                    lmap(|q| vz[q] - n[2] * vn[q]),
-                );
-                if ROT {
-                    // Keep the stored shear force in the current contact plane.
-                    let sn = lmap(|q| n[0] * fsx[q] + n[1] * fsy[q] + n[2] * fsz[q]);
-                    fsx = lmap(|q| fsx[q] - n[0] * sn[q]);
-                    fsy = lmap(|q| fsy[q] - n[1] * sn[q]);
-                    fsz = lmap(|q| fsz[q] - n[2] * sn[q]);
-                }
-                let kdt = lmap(|q| ksl[q] * dt_shear);
-                fsx = lmap(|q| fsx[q] - tx[q] * kdt[q]);
-                fsy = lmap(|q| fsy[q] - ty[q] * kdt[q]);
-                fsz = lmap(|q| fsz[q] - tz[q] * kdt[q]);
-                let limit = lmap(|q| coh[q] + mu * fn_el[q].max(0.0));
-                let s2 = lmap(|q| fsx[q] * fsx[q] + fsy[q] * fsy[q] + fsz[q] * fsz[q]);
-                let slip: [bool; LANES] = std::array::from_fn(|q| s2[q] > limit[q] * limit[q]);
-                let mag = lmap(|q| s2[q].sqrt());
-                let keep = lmap(|q| if open[q] { 0.0 } else { 1.0 });
-                let sc = lmap(|q| if slip[q] { limit[q] / mag[q] } else { 1.0 } * keep[q]);
-                // Work of the plastic slip (|F_trial| − limit)/ks at the limit force.
-                let dw = lmap(|q| {
-                    if slip[q] && !open[q] {
-                        limit[q] * (mag[q] - limit[q]) / ksl[q]
-                    } else {
-                        0.0
-                    }
-                });
-                fsx = lmap(|q| fsx[q] * sc[q]);
-                fsy = lmap(|q| fsy[q] * sc[q]);
-                fsz = lmap(|q| fsz[q] * sc[q]);
-                let fn_eff = lmap(|q| fn_el[q] * keep[q]);
-                let (mut fx, mut fy, mut fz) = (
-                    lmap(|q| n[0] * fn_eff[q] + fsx[q]),
-                    lmap(|q| n[1] * fn_eff[q] + fsy[q]),
-                    lmap(|q| n[2] * fn_eff[q] + fsz[q]),
-                );
-                let mut out_coh = coh;
-                let mut out_ten = ten;
-                if COH {
-                    out_coh = lmap(|q| if slip[q] || open[q] { 0.0 } else { coh[q] });
-                    out_ten = lmap(|q| if slip[q] || open[q] { 0.0 } else { ten[q] });
-                }
-                if CD {
-                    // Dashpots act within the strength: the normal total never pulls beyond the
-                    // remaining tensile strength, and a slipping LP carries exactly its
-                    // Mohr–Coulomb limit, so sliding stays frictional.
-                    let fn_d = lmap(|q| {
-                        (fn_el[q] - cnl[q] * vn[q]).max(if COH { -out_ten[q] } else { 0.0 })
-                            * keep[q]
-                    });
-                    let (dx, dy, dz) = (
-                        lmap(|q| fsx[q] - csl[q] * tx[q]),
-                        lmap(|q| fsy[q] - csl[q] * ty[q]),
-                        lmap(|q| fsz[q] - csl[q] * tz[q]),
-                    );
-                    let d2 = lmap(|q| dx[q] * dx[q] + dy[q] * dy[q] + dz[q] * dz[q]);
-                    let cap = lmap(|q| {
-                        if slip[q] || open[q] {
-                            0.0
-                        } else if d2[q] > limit[q] * limit[q] {
-                            limit[q] / d2[q].sqrt()
-                        } else {
-                            1.0
-                        }
-                    });
-                    let own = lmap(|q| if slip[q] { 1.0 } else { 0.0 });
-                    fx = lmap(|q| n[0] * fn_d[q] + fsx[q] * own[q] + dx[q] * cap[q]);
-                    fy = lmap(|q| n[1] * fn_d[q] + fsy[q] * own[q] + dy[q] * cap[q]);
-                    fz = lmap(|q| n[2] * fn_d[q] + fsz[q] * own[q] + dz[q] * cap[q]);
-                }
-                let (mut lane_el, mut lane_loaded, mut lane_slip) =
-                    ([0.0; LANES], [false; LANES], [false; LANES]);
-                if TRACK {
-                    for q in 0..LANES {
-                        let real = knl[q] > 0.0;
-                        let ks_inv = if ksl[q] > 0.0 { 1.0 / ksl[q] } else { 0.0 };
-                        let ss = fsx[q] * fsx[q] + fsy[q] * fsy[q] + fsz[q] * fsz[q];
-                        lane_el[q] = if real {
-                            0.5 * fn_eff[q] * delta[q] + 0.5 * ss * ks_inv
-                        } else {
-                            0.0
-                        };
-                        lane_loaded[q] = real && !open[q] && delta[q].abs() > gap_min;
-                        lane_slip[q] = lane_loaded[q] && slip[q];
-                    }
-                }
-                let f = [fx, fy, fz];
-                let arm_a = [aax, aay, aaz];
-                let arm_b = [abx, aby, abz];
-                let lane_diss = dw;
-                st(sx, j, fsx);
-                st(sy, j, fsy);
-                st(sz, j, fsz);
-                if COH {
-                    st(cohesion, j, out_coh);
-                    st(tension, j, out_ten);
-                }
-                for q in 0..LANES {
-                    let fl = [f[0][q], f[1][q], f[2][q]];
-                    f_tot = add(f_tot, fl);
-                    if ROT {
-                        m_b = add(m_b, cross([arm_b[0][q], arm_b[1][q], arm_b[2][q]], fl));
-                        m_a = sub(m_a, cross([arm_a[0][q], arm_a[1][q], arm_a[2][q]], fl));
-                    }
-                    diss += lane_diss[q];
-                    if TRACK {
-                        e_el += lane_el[q];
-                        n_loaded += lane_loaded[q] as u32;
-                        n_slip += lane_slip[q] as u32;
-                    }
-                }
-                l += LANES;
-            }
-            let o = ci - c0;
-            force[o] = f_tot;
-            if ROT {
-                moment_a[o] = m_a;
-                moment_b[o] = m_b;
-            }
-            dissipated[o] += diss;
-            if TRACK {
-                slipping[o] = (n_loaded > 0 && n_slip == n_loaded) as u8;
-                elastic[o] = e_el;
-            }
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: the CPU has AVX2 (checked at run time).
+            unsafe { chunk_avx2::<ROT, COH, CD, TRACK>(&ctx, k) };
+            return;
         }
+        let _ = avx2;
+        chunk::<ROT, COH, CD, TRACK>(&ctx, k)
     });
 }

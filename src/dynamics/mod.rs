@@ -10,6 +10,7 @@
 mod damping;
 mod integrate;
 mod kernel;
+mod lanes;
 mod model;
 mod par;
 mod plan;
