@@ -3,6 +3,8 @@
 //! queue's consumers running the solver). [`start`] wires them together and is what both
 //! `slopedem serve` and the integration tests run.
 
+#![warn(missing_docs)]
+
 pub mod bench_http;
 pub mod http;
 pub mod store;
@@ -143,9 +145,13 @@ impl RunningService {
     }
 }
 
-/// Opens the store (running migrations), requeues jobs a crashed server left running, binds
-/// the address and starts the HTTP server and the workers.
+/// Creates the database's directory if needed, opens the store (running migrations),
+/// requeues jobs a crashed server left running, binds the address and starts the HTTP server
+/// and the workers.
 pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
+    if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
     let store = store::open(&config.db)
         .await
         .with_context(|| format!("opening {}", config.db.display()))?;
@@ -218,9 +224,6 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
     let config = ServiceConfig::from(args);
-    if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -46,12 +46,11 @@ impl ServeProcess {
         ServeProcess { child, url }
     }
 
-    fn signal(&self, sig: &str) {
-        let status = Command::new("kill")
-            .args([sig, &self.child.id().to_string()])
-            .status()
-            .expect("kill runs");
-        assert!(status.success());
+    fn signal(&self, sig: libc::c_int) {
+        let pid = libc::pid_t::try_from(self.child.id()).expect("pid fits");
+        // SAFETY: kill(2) with the pid of our own child and a valid signal number.
+        let rc = unsafe { libc::kill(pid, sig) };
+        assert_eq!(rc, 0, "kill({pid}, {sig}) failed");
     }
 
     fn wait(&mut self, timeout: Duration) -> std::process::ExitStatus {
@@ -103,7 +102,7 @@ async fn sigterm_requeues_the_running_job_and_exits_zero() {
     assert_eq!(c.get("/healthz", &[], "").await.status, 200);
     let id = c.submit(&endless_scene()).await;
     wait_running_with_history(&c, &id).await;
-    serve.signal("-TERM");
+    serve.signal(libc::SIGTERM);
     let status = serve.wait(Duration::from_secs(5));
     assert!(status.success(), "exit status {status}");
 
@@ -134,7 +133,7 @@ async fn after_kill_9_the_next_server_finishes_the_job_with_clean_history() {
     let c = Client::for_url(&serve.url);
     let id = c.submit(&scene).await;
     wait_running_with_history(&c, &id).await;
-    serve.signal("-KILL");
+    serve.signal(libc::SIGKILL);
     serve.wait(Duration::from_secs(5));
 
     let server = Server::start(config(&db.path));
