@@ -81,6 +81,36 @@ async fn cancel_stops_a_running_job_within_a_second_and_the_worker_goes_on() {
     let id = c.submit(&endless_scene()).await;
     wait_running_with_history(&c, &id).await;
 
+    // Polling shows the history and the progress growing while the job runs.
+    let count = |r: &super::harness::Reply| r.json["records"].as_array().unwrap().len();
+    let before = c.get("/v1/jobs/{id}/energy", &[&id], "limit=100000").await;
+    let step_before = c.get("/v1/jobs/{id}", &[&id], "").await.json["progress"]["step"]
+        .as_u64()
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    let after = c.get("/v1/jobs/{id}/energy", &[&id], "limit=100000").await;
+    let job = c.get("/v1/jobs/{id}", &[&id], "").await.json;
+    assert!(
+        count(&after) > count(&before),
+        "history did not grow: {} then {}",
+        count(&before),
+        count(&after)
+    );
+    assert!(
+        job["progress"]["step"].as_u64().unwrap() > step_before,
+        "progress did not grow: {job}"
+    );
+    let last = after.json["records"].as_array().unwrap().last().unwrap()["step"]
+        .as_u64()
+        .unwrap();
+    let next = after.json["next_from_step"]
+        .as_u64()
+        .expect("a running job's series continues");
+    assert!(
+        next > last,
+        "next_from_step {next} after the last record {last}"
+    );
+
     let t0 = Instant::now();
     let r = c.post("/v1/jobs/{id}/cancel", &[&id], None).await;
     assert_eq!(r.status, 202, "{}", r.text);
