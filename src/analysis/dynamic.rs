@@ -32,6 +32,31 @@ pub struct RunEnd {
     pub stop_reason: String,
     /// Steps taken.
     pub steps: u64,
+    /// For a strength-reduction trial: whether it failed (moved beyond the threshold, or did
+    /// not settle within the step budget).
+    pub failed: bool,
+    /// For a strength-reduction trial: largest block displacement from the trial's start, m.
+    pub max_displacement: f64,
+}
+
+/// Which run this is: a dynamic run, or one stage of a factor-of-safety search.
+#[derive(Debug, Clone, Default)]
+pub struct Stage {
+    /// Trial index reported to the observer (0: the dynamic run or the equilibrium stage).
+    pub trial: u32,
+    /// Present for strength-reduction trials: the stop rule of a trial.
+    pub fos: Option<TrialStop>,
+}
+
+/// The stop rule of a strength-reduction trial: stable when E'k falls below the stop
+/// tolerance with no block flagged and no block moved more than `failure_displacement` from
+/// `reference`; failed as soon as one has.
+#[derive(Debug, Clone)]
+pub struct TrialStop {
+    /// Failure threshold, m.
+    pub failure_displacement: f64,
+    /// Free-block positions at the start of the trial (model order).
+    pub reference: Vec<[f64; 3]>,
 }
 
 /// Everything a finished dynamic run knows, for building results (also used by the FoS driver).
@@ -121,7 +146,15 @@ pub fn run_dynamic(
 ) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
     let p = prepare(scene)?;
-    let run = step_loop(scene, p.built, p.dt, options, observer, 0, t0)?;
+    let run = step_loop(
+        scene,
+        p.built,
+        p.dt,
+        options,
+        observer,
+        &Stage::default(),
+        t0,
+    )?;
     let wall_seconds = t0.elapsed().as_secs_f64();
     Ok(result_document(
         scene,
@@ -134,17 +167,20 @@ pub fn run_dynamic(
     ))
 }
 
-/// The step loop proper. `trial` tags observer calls (0 for a dynamic run).
+/// The step loop proper. `stage` tags observer calls and, for strength-reduction trials,
+/// replaces the scene's stop rule.
 pub fn step_loop(
     scene: &Scene,
     mut built: Built,
     dt: f64,
     options: &RunOptions,
     observer: &mut dyn Observer,
-    trial: u32,
+    stage: &Stage,
     t_start: Instant,
 ) -> Result<Run, RunError> {
     let c = &scene.control;
+    let trial = stage.trial;
+    let mut max_disp = 0.0f64;
     let stepper = Stepper::new(&built.model, built.plan, dt);
     let n_free = built.model.blocks.n_free;
     let record_every = c.record_every;
@@ -205,6 +241,8 @@ pub fn step_loop(
                     outcome: Outcome::Diverged,
                     stop_reason: reason,
                     steps: n,
+                    failed: true,
+                    max_displacement: max_disp,
                 });
             }
             peak = peak.max(if ek.is_finite() { ek } else { 0.0 });
@@ -236,7 +274,35 @@ pub fn step_loop(
                 };
                 observer.on_energy(trial, &rec);
                 energy.push(rec);
-                if n >= c.stop.min_steps && !last {
+                if let Some(ts) = &stage.fos {
+                    max_disp = max_displacement(&built.model, &ts.reference);
+                    if max_disp > ts.failure_displacement {
+                        end = Some(RunEnd {
+                            outcome: if count > 0 { Outcome::Sliding } else { Outcome::Unconverged },
+                            stop_reason: format!(
+                                "failed: a block moved {max_disp:.4e} m > failure_displacement {} m at step {n}",
+                                ts.failure_displacement
+                            ),
+                            steps: n,
+                            failed: true,
+                            max_displacement: max_disp,
+                        });
+                    } else if n >= c.stop.min_steps
+                        && count == 0
+                        && rec.kinetic_nonsliding <= c.stop.tolerance * peak
+                    {
+                        end = Some(RunEnd {
+                            outcome: Outcome::Stable,
+                            stop_reason: format!(
+                                "stable: E'k fell below {:e} x peak with no block flagged, largest displacement {max_disp:.3e} m, at step {n}",
+                                c.stop.tolerance
+                            ),
+                            steps: n,
+                            failed: false,
+                            max_displacement: max_disp,
+                        });
+                    }
+                } else if n >= c.stop.min_steps && !last {
                     let met = match c.stop.mode {
                         StopMode::None => false,
                         StopMode::NonslidingEnergy => {
@@ -273,6 +339,8 @@ pub fn step_loop(
                             outcome,
                             stop_reason: reason,
                             steps: n,
+                            failed: false,
+                            max_displacement: 0.0,
                         });
                     }
                 }
@@ -291,10 +359,20 @@ pub fn step_loop(
                         c.duration
                     )
                 };
+            let failed = stage.fos.is_some();
+            if let Some(ts) = &stage.fos {
+                max_disp = max_displacement(&built.model, &ts.reference);
+            }
             end = Some(RunEnd {
                 outcome: Outcome::Unconverged,
-                stop_reason: reason,
+                stop_reason: if failed {
+                    format!("failed: did not settle; {reason}")
+                } else {
+                    reason
+                },
                 steps: n,
+                failed,
+                max_displacement: max_disp,
             });
         }
         if let Some(e) = end {
@@ -333,6 +411,7 @@ pub fn step_loop(
             time: n as f64 * dt,
             kinetic: last_kinetic,
             trial,
+            bracket: None,
         };
         if observer.on_step(&progress) == Control::Cancel {
             return Err(RunError::Cancelled { step: n });
@@ -346,6 +425,17 @@ pub fn step_loop(
             }
         }
     }
+}
+
+/// Largest distance of a free block from its reference position, m.
+fn max_displacement(m: &Model, reference: &[[f64; 3]]) -> f64 {
+    let b = &m.blocks;
+    (0..b.n_free)
+        .map(|i| {
+            let d = v3::sub(b.pos[i], reference[i]);
+            v3::dot(d, d).sqrt()
+        })
+        .fold(0.0, f64::max)
 }
 
 fn initial_kinetic(m: &Model) -> f64 {

@@ -5,6 +5,7 @@
 //! energy records and slide-flag transitions as they happen and can cancel the run.
 
 pub mod dynamic;
+pub mod fos;
 
 use crate::result::{EnergyRecord, ResultDoc};
 use crate::scene::Analysis;
@@ -28,8 +29,10 @@ pub struct Progress {
     pub time: f64,
     /// Kinetic energy at the last record, J.
     pub kinetic: f64,
-    /// Strength-reduction trial index (0 for a dynamic run).
+    /// Strength-reduction trial index (0 for a dynamic run and the equilibrium stage).
     pub trial: u32,
+    /// Current [stable, failed] bracket of a factor-of-safety search.
+    pub bracket: Option<[f64; 2]>,
 }
 
 /// Sees a run as it happens. Every method has a no-op default.
@@ -100,9 +103,6 @@ pub fn run(
         .map_err(|e| RunError::ThreadPool(e.to_string()))?;
     pool.install(|| match scene.control.analysis {
         Analysis::Dynamic => dynamic::run_dynamic(scene, options, observer),
-        Analysis::Fos => Err(RunError::Scene(SceneError::invalid(
-            "control.analysis",
-            "\"fos\" (strength reduction) is not available in this build; use \"dynamic\"",
-        ))),
+        Analysis::Fos => fos::run_fos(scene, options, observer),
     })
 }

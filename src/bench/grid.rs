@@ -117,7 +117,7 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
             p.dt,
             &RunOptions::default(),
             &mut NoObserver,
-            0,
+            &Default::default(),
             t1,
         )?;
         let step_seconds = t1.elapsed().as_secs_f64();

@@ -60,6 +60,7 @@ struct Ctx<'a> {
     omega: &'a [[f64; 3]],
     chunks: &'a [usize],
     dt_shear: f64,
+    softening: bool,
 }
 
 /// Whether this CPU runs the AVX2 instantiation of the kernel. `SLOPEDEM_PORTABLE_KERNEL=1`
@@ -187,7 +188,7 @@ macro_rules! lane_group {
             ny.mul(fn_eff).add(fsy),
             nz.mul(fn_eff).add(fsz),
         );
-        let lost = slip.or(open);
+        let lost = if ctx.softening { slip.or(open) } else { open };
         let ten_out = if COH {
             $V::select(lost, zero, ten)
         } else {
@@ -210,7 +211,7 @@ macro_rules! lane_group {
             );
             let d2 = ddx.mul(ddx).add(ddy.mul(ddy)).add(ddz.mul(ddz));
             let capped = $V::select(d2.gt(limit.mul(limit)), limit.div(d2.sqrt()), one);
-            let cap = $V::select(lost, zero, capped);
+            let cap = $V::select(slip.or(open), zero, capped);
             let own = $V::select(slip, one, zero);
             fx = nx.mul(fn_d).add(fsx.mul(own)).add(ddx.mul(cap));
             fy = ny.mul(fn_d).add(fsy.mul(own)).add(ddy.mul(cap));
@@ -393,6 +394,7 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
     lp: &mut LumpedPoints,
     chunks: &[usize],
     dt_shear: f64,
+    softening: bool,
 ) {
     let [sx, sy, sz] = &mut lp.shear;
     let ctx = Ctx {
@@ -425,6 +427,7 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
         omega: &blocks.omega,
         chunks,
         dt_shear,
+        softening,
     };
     let avx2 = has_avx2();
     (0..chunks.len() - 1).into_par_iter().for_each(|k| {

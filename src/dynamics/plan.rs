@@ -16,6 +16,10 @@ pub struct StepPlan {
     /// Sliding flags are needed (always true unless the plan is forced for benchmarks);
     /// even then they are evaluated on record steps only.
     pub sliding_flags: bool,
+    /// Peak cohesion and tensile strength are lost when an LP slips (the contract's rule);
+    /// false keeps cohesion through slip (perfectly plastic Mohr–Coulomb, the limit-
+    /// equilibrium assumption, used by factor-of-safety trials); opening always loses both.
+    pub softening: bool,
 }
 
 impl StepPlan {
@@ -27,6 +31,7 @@ impl StepPlan {
             contact_damping: true,
             mass_damping: true,
             sliding_flags: true,
+            softening: true,
         }
     }
 

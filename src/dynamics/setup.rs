@@ -335,6 +335,7 @@ pub fn build_from_blocks(
         contact_damping: zc > 0.0,
         mass_damping: scene.control.damping.mass > 0.0,
         sliding_flags: true,
+        softening: true,
     };
     let joint_laws = joint_laws
         .into_iter()

@@ -60,6 +60,7 @@ impl Stepper {
                     &mut m.lps,
                     &self.contact_chunks,
                     dt_shear,
+                    p.softening,
                 )
             };
         }
