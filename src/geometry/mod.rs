@@ -144,7 +144,14 @@ impl ConvexPolyhedron {
             let pts: Vec<Vec3> = face.iter().map(|&i| vertices[i]).collect();
             let newell = newell_normal(&pts);
             let area = 0.5 * newell.norm();
-            if area <= tol * diameter {
+            // Collinear within tolerance: the face is no wider than `tol` across its length.
+            let mut length: f64 = 0.0;
+            for (k, p) in pts.iter().enumerate() {
+                for q in &pts[k + 1..] {
+                    length = length.max((p - q).norm());
+                }
+            }
+            if area <= tol * length {
                 return Err(face_err(
                     f,
                     "has zero area (its corners are collinear)".to_string(),
