@@ -126,7 +126,7 @@ pub fn find_contacts(
     };
     let mut out: Vec<ContactFace> = starts
         .par_windows(2)
-        .flat_map_iter(|w| {
+        .map_init(Scratch::default, |scratch, w| {
             let cell = &entries[w[0]..w[1]];
             let here = Grid::unkey(cell[0].0);
             let mut found = Vec::new();
@@ -150,14 +150,23 @@ pub fn find_contacts(
                     } else {
                         (i.min(j), i.max(j))
                     };
-                    pair_contacts(blocks, a, b, &params, &mut found);
+                    pair_contacts(blocks, a, b, &params, scratch, &mut found);
                 }
             }
             found
         })
+        .flatten_iter()
         .collect();
     out.par_sort_unstable_by_key(|c| (c.a, c.b, c.face_a, c.face_b));
     out
+}
+
+/// Reusable buffers of the narrow phase (one per worker task), to keep it allocation-free.
+#[derive(Default)]
+struct Scratch {
+    clip: Vec<P2>,
+    poly: Vec<P2>,
+    next: Vec<P2>,
 }
 
 /// Coplanarity and gap settings of one search.
@@ -258,6 +267,7 @@ fn pair_contacts(
     a: usize,
     b: usize,
     p: &Params,
+    scratch: &mut Scratch,
     out: &mut Vec<ContactFace>,
 ) {
     let (pa, pb) = (&blocks[a], &blocks[b]);
@@ -279,7 +289,7 @@ fn pair_contacts(
             if !boxes_may_overlap(pa, fa, pb, fb, p) {
                 continue;
             }
-            if let Some(c) = face_pair(pa, fa, pb, fb, p) {
+            if let Some(c) = face_pair(pa, fa, pb, fb, p, scratch) {
                 out.push(ContactFace {
                     a,
                     b,
@@ -330,6 +340,7 @@ fn face_pair(
     pb: &ConvexPolyhedron,
     fb: usize,
     p: &Params,
+    scratch: &mut Scratch,
 ) -> Option<ContactFace> {
     let (face_a, face_b) = (&pa.faces[fa], &pb.faces[fb]);
     let n = face_a.normal;
@@ -342,27 +353,21 @@ fn face_pair(
         let d = x - o;
         P2::new(u.dot(&d), w.dot(&d))
     };
-    let clip: Vec<P2> = face_a
-        .vertices
-        .iter()
-        .map(|&i| to2(&pa.vertices[i]))
-        .collect();
+    let Scratch { clip, poly, next } = scratch;
+    clip.clear();
+    clip.extend(face_a.vertices.iter().map(|&i| to2(&pa.vertices[i])));
     // Face b is counter-clockwise about n_b ≈ −n: reversed, it is counter-clockwise about n.
-    let subject: Vec<P2> = face_b
-        .vertices
-        .iter()
-        .rev()
-        .map(|&i| to2(&pb.vertices[i]))
-        .collect();
-    let scale =
-        diameter(&clip, |a, b| (a - b).norm()).max(diameter(&subject, |a, b| (a - b).norm()));
+    poly.clear();
+    poly.extend(face_b.vertices.iter().rev().map(|&i| to2(&pb.vertices[i])));
+    let scale = diameter(clip, |a, b| (a - b).norm()).max(diameter(poly, |a, b| (a - b).norm()));
     if scale.is_nan() || scale <= 0.0 {
         return None;
     }
     let eps = 1e-10 * scale;
-    let mut poly = clip_convex(&subject, &clip, eps);
+    clip_convex(poly, clip, next, eps);
     let merge = (1e-9 * scale).max(p.tolerance.min(1e-3 * scale));
-    clean_polygon(&mut poly, merge);
+    clean_polygon(poly, merge);
+    let poly = &*poly;
     if poly.len() < 3 {
         return None;
     }
@@ -375,7 +380,7 @@ fn face_pair(
         area += t;
         moment += (q + r) * (t / 3.0);
     }
-    let diam = diameter(&poly, |a, b| (a - b).norm());
+    let diam = diameter(poly, |a, b| (a - b).norm());
     if area.is_nan() || area <= diam * p.tolerance.max(1e-9 * diam) {
         return None;
     }
@@ -405,11 +410,10 @@ fn face_pair(
     })
 }
 
-/// Sutherland–Hodgman: the part of convex `subject` inside convex `clip` (both
-/// counter-clockwise). Points within `eps` of a clip edge count as inside.
-fn clip_convex(subject: &[P2], clip: &[P2], eps: f64) -> Vec<P2> {
-    let mut cur = subject.to_vec();
-    let mut next = Vec::with_capacity(cur.len() + clip.len());
+/// Sutherland–Hodgman: replaces convex `cur` by its part inside convex `clip` (both
+/// counter-clockwise; empty if less than a triangle is left). Points within `eps` of a clip
+/// edge count as inside. `next` is a scratch buffer.
+fn clip_convex(cur: &mut Vec<P2>, clip: &[P2], next: &mut Vec<P2>, eps: f64) {
     for k in 0..clip.len() {
         let a = clip[k];
         let e = clip[(k + 1) % clip.len()] - a;
@@ -430,12 +434,12 @@ fn clip_convex(subject: &[P2], clip: &[P2], eps: f64) -> Vec<P2> {
                 next.push(s + (t - s) * (ds / (ds - dt)));
             }
         }
-        std::mem::swap(&mut cur, &mut next);
+        std::mem::swap(cur, next);
         if cur.len() < 3 {
-            return Vec::new();
+            cur.clear();
+            return;
         }
     }
-    cur
 }
 
 /// Removes corners closer than `merge` to their predecessor, then corners within `merge` of
