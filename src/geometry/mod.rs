@@ -2,6 +2,8 @@
 //! (tetrahedral decomposition), and plane/polygon helpers used by contact detection and by the
 //! slope cutter. Pure geometry: no physics, no I/O.
 
+pub mod cut;
+
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// A point or vector in world coordinates, metres.
