@@ -5,6 +5,7 @@
 //! every value, returning the first problem as a [`SceneError`] that names the JSON path.
 
 mod error;
+pub mod slope;
 mod validate;
 
 pub use error::{SceneError, SceneErrorKind};
@@ -445,6 +446,25 @@ pub struct SlopeSpec {
     /// Seed for persistence draws.
     #[serde(default)]
     pub seed: u64,
+    /// Blocks smaller than this (m³) are slivers: merged into a neighbour where the union is
+    /// convex, else dropped with a warning. Default: 1e-3 × (smallest joint-set spacing)³,
+    /// or 1e-6 × the domain volume when there are no joint sets.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_block_volume: Option<f64>,
+    /// Blocks more elongated than this are slivers too (ratio of the longest to the shortest
+    /// edge of the box with the same principal second moments; a cube is 1). Default 100.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_aspect_ratio: Option<f64>,
+    /// The scene is rejected if cutting would make more blocks than this. Default 1,000,000.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_blocks: Option<usize>,
+    /// Azimuth (degrees clockwise from north) of the profile's x axis. Default 90: x east,
+    /// y north, as in the contract. Another value rotates the slope about the vertical axis
+    /// through the world origin: `domain` and `surface` are then in the slope's own frame
+    /// (x along the azimuth, y 90° counter-clockwise from it, z up), while joint orientations,
+    /// `origin`, `through` and the generated blocks are in world coordinates.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_azimuth_deg: Option<f64>,
 }
 
 /// `slope.domain`.
