@@ -246,6 +246,7 @@ fn generate(scene: &Scene) -> Result<Generated, SceneError> {
     let mut shapes: Vec<(f64, f64, f64)> = pieces.par_iter().map(|p| shape(&p.solid)).collect();
     let mut alive = vec![true; pieces.len()];
     let mut merged = 0usize;
+    let mut merged_at: Vec<Vec3> = Vec::new();
     for _pass in 0..4 {
         let index: Vec<usize> = (0..pieces.len()).filter(|&i| alive[i]).collect();
         let sliver: Vec<bool> = index.iter().map(|&i| is_sliver(&shapes[i])).collect();
@@ -295,6 +296,9 @@ fn generate(scene: &Scene) -> Result<Generated, SceneError> {
                     continue;
                 }
                 if let Some(m) = try_merge(&pieces[s], fs, &pieces[nb], fnb, eps) {
+                    if merged_at.len() < 5 {
+                        merged_at.push(pieces[s].solid.mass_properties().centroid);
+                    }
                     shapes[nb] = shape(&m.solid);
                     pieces[nb] = m;
                     alive[s] = false;
@@ -318,21 +322,27 @@ fn generate(scene: &Scene) -> Result<Generated, SceneError> {
     }
     let dropped_volume: f64 = dropped.iter().map(|&i| shapes[i].0).sum();
     if merged > 0 || !dropped.is_empty() {
+        let near = |pts: &[Vec3], more: bool| {
+            let list: Vec<String> = pts.iter().map(|p| fmt_point(frame.to_world(*p))).collect();
+            format!("{}{}", list.join(", "), if more { ", ..." } else { "" })
+        };
         let mut w = format!(
-            "slope: {} sliver block(s) (volume < {min_volume:.3e} m³ or aspect ratio > {max_aspect}) merged into a neighbour",
-            merged
+            "slope: sliver blocks are those under {min_volume:.3e} m³ or with an aspect ratio over {max_aspect}; \
+             {merged} merged into a neighbour"
         );
+        if merged > 0 {
+            w += &format!(" (near {})", near(&merged_at, merged > 5));
+        }
         if !dropped.is_empty() {
-            let at: Vec<String> = dropped
+            let at: Vec<Vec3> = dropped
                 .iter()
                 .take(5)
-                .map(|&i| fmt_point(frame.to_world(pieces[i].solid.mass_properties().centroid)))
+                .map(|&i| pieces[i].solid.mass_properties().centroid)
                 .collect();
             w += &format!(
-                "; {} could not be merged and were dropped (total {dropped_volume:.3e} m³) near {}{}",
+                "; {} could not be merged and were dropped (total {dropped_volume:.3e} m³) near {}",
                 dropped.len(),
-                at.join(", "),
-                if dropped.len() > 5 { ", ..." } else { "" }
+                near(&at, dropped.len() > 5)
             );
         }
         warnings.push(w);
@@ -511,20 +521,28 @@ fn generate(scene: &Scene) -> Result<Generated, SceneError> {
     let iedge = argmin(&edges);
     let thickness: Vec<f64> = shapes.iter().map(|s| s.2).collect();
     let ithin = argmin(&thickness);
-    let mut sorted_t = thickness.clone();
-    sorted_t.sort_by(f64::total_cmp);
-    let median_t = sorted_t[sorted_t.len() / 2];
-    let dt_ratio = (thickness[ithin] / median_t).sqrt();
-    if dt_ratio < 0.3 {
-        warnings.push(format!(
-            "slope: block {} near {} is {:.3e} m thick against a median of {:.3e} m; the automatic time step \
-             (set by the thinnest block, about sqrt(thickness)) will be about {:.2} of that of a typical block",
-            ids[ithin],
-            fmt_point(solids[ithin].mass_properties().centroid),
-            thickness[ithin],
-            median_t,
-            dt_ratio
-        ));
+    // The time step is set by the free blocks (fixed ones never move).
+    let free_t: Vec<(usize, f64)> = (0..solids.len())
+        .filter(|&i| !fixed[i])
+        .map(|i| (i, thickness[i]))
+        .collect();
+    if let Some(&(thin, t_min)) = free_t.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
+        let mut sorted: Vec<f64> = free_t.iter().map(|x| x.1).collect();
+        sorted.sort_by(f64::total_cmp);
+        let median_t = sorted[sorted.len() / 2];
+        let dt_ratio = (t_min / median_t).sqrt();
+        if dt_ratio < 0.3 {
+            warnings.push(format!(
+                "slope: free block {} near {} is {:.3e} m thick against a median of {:.3e} m; the \
+                 automatic time step (set by the thinnest free block, about sqrt(thickness)) will be \
+                 about {:.2} of that of a typical block",
+                ids[thin],
+                fmt_point(solids[thin].mass_properties().centroid),
+                t_min,
+                median_t,
+                dt_ratio
+            ));
+        }
     }
     let n_fixed = fixed.iter().filter(|&&f| f).count();
     if n_fixed == solids.len() {
