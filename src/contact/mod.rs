@@ -480,7 +480,7 @@ fn clean_polygon(poly: &mut Vec<P2>, merge: f64) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use nalgebra::{Unit, UnitQuaternion};
 
@@ -714,7 +714,7 @@ mod tests {
         );
     }
 
-    fn peak_rss_mb() -> f64 {
+    pub(crate) fn peak_rss_mb() -> f64 {
         let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
         s.lines()
             .find(|l| l.starts_with("VmHWM:"))
@@ -723,20 +723,40 @@ mod tests {
             .unwrap_or(f64::NAN)
     }
 
+    /// User + system CPU seconds of this process so far (Linux).
+    pub(crate) fn cpu_seconds() -> f64 {
+        let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+        let f: Vec<&str> = s
+            .rsplit(')')
+            .next()
+            .unwrap_or("")
+            .split_whitespace()
+            .collect();
+        let ticks = |i: usize| {
+            f.get(i)
+                .and_then(|x| x.parse::<f64>().ok())
+                .unwrap_or(f64::NAN)
+        };
+        (ticks(11) + ticks(12)) / 100.0
+    }
+
     fn timed_grid(n: usize) {
         let t0 = std::time::Instant::now();
         let (blocks, fixed) = grid(n, n, n);
         let t1 = std::time::Instant::now();
         println!("after building blocks: peak RSS {:.0} MB", peak_rss_mb());
+        let c1 = cpu_seconds();
         let cs = find_contacts(&blocks, &fixed, 1e-6, 0.0);
         let t2 = std::time::Instant::now();
+        let cpu = cpu_seconds() - c1;
         let expect = 3 * n * n * (n - 1) + n * n;
         println!(
-            "grid {n}^3: {} blocks, {} contacts, build {:.2} s, find_contacts {:.2} s, peak RSS {:.0} MB, threads {}",
+            "grid {n}^3: {} blocks, {} contacts, build {:.2} s, find_contacts {:.2} s (cpu {:.2} s), peak RSS {:.0} MB, threads {}",
             blocks.len(),
             cs.len(),
             (t1 - t0).as_secs_f64(),
             (t2 - t1).as_secs_f64(),
+            cpu,
             peak_rss_mb(),
             rayon::current_num_threads()
         );

@@ -1381,14 +1381,18 @@ mod tests {
         );
         let sc = scene(slope);
         let t = std::time::Instant::now();
+        let c0 = crate::contact::tests::cpu_seconds();
         let (blocks, pairs, gen, warnings) = expand_slope(&sc).unwrap();
         println!(
-            "slope spacing {spacing}: {} blocks, {} pairs, {} merged, {} dropped, {:.2} s, threads {}; {:?}",
+            "slope spacing {spacing}: {} blocks, {} pairs, {} merged, {} dropped, {:.2} s (cpu {:.2} s), \
+             peak RSS {:.0} MB, threads {}; {:?}",
             blocks.len(),
             pairs.len(),
             gen["slivers"]["merged"],
             gen["slivers"]["dropped"],
             t.elapsed().as_secs_f64(),
+            crate::contact::tests::cpu_seconds() - c0,
+            crate::contact::tests::peak_rss_mb(),
             rayon::current_num_threads(),
             warnings
         );
