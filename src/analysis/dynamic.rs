@@ -607,7 +607,7 @@ pub fn result_document(
         omega_max: bound.omega_max,
         peak_kinetic: run.peak_kinetic,
         setup_seconds,
-        generated: None,
+        generated: built.generated.clone(),
     };
     ResultDoc {
         label: scene.label.clone(),

@@ -42,6 +42,8 @@ pub struct Built {
     pub warnings: Vec<String>,
     /// The explicit block list used (after expanding a slope form).
     pub block_specs: Vec<BlockSpec>,
+    /// What the slope form generated (`diagnostics.generated`), when the scene used one.
+    pub generated: Option<serde_json::Value>,
     /// Scene index of each model index (the inverse of `model_index`).
     pub order: Vec<usize>,
     /// World inertia tensors of the free blocks at set-up (model order), kg·m².
@@ -50,17 +52,21 @@ pub struct Built {
 
 /// Builds the model of a validated scene (blocks given explicitly).
 pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
-    let (specs, pairs) = match (&scene.blocks, &scene.slope) {
-        (Some(b), _) => (b.clone(), scene.contacts.pairs.clone()),
+    match (&scene.blocks, &scene.slope) {
+        (Some(b), _) => build_from_blocks(scene, b.clone(), scene.contacts.pairs.clone(), mass_damping_dt),
         (None, Some(_)) => {
-            return Err(SceneError::invalid(
-                "slope",
-                "the slope form is not available in this build",
-            ));
+            let (specs, mut pairs, generated, warnings) = crate::scene::slope::expand_slope(scene)?;
+            // The scene's own pairs (naming generated ids) override the generated joints.
+            pairs.extend(scene.contacts.pairs.iter().cloned());
+            let mut built = build_from_blocks(scene, specs, pairs, mass_damping_dt)?;
+            let mut all = warnings;
+            all.append(&mut built.warnings);
+            built.warnings = all;
+            built.generated = Some(generated);
+            Ok(built)
         }
-        (None, None) => return Err(SceneError::invalid("blocks", "missing")),
-    };
-    build_from_blocks(scene, specs, pairs, mass_damping_dt)
+        (None, None) => Err(SceneError::invalid("blocks", "missing: give blocks or slope")),
+    }
 }
 
 /// Builds the model from an explicit block list (the scene's, or one generated from a slope).
@@ -365,6 +371,7 @@ pub fn build_from_blocks(
         block_specs: specs,
         inertia_world,
         order,
+        generated: None,
     };
     if let Some(dt) = mass_damping_dt {
         built.set_time_step(scene.control.damping.mass, dt);
