@@ -87,6 +87,19 @@ pub struct Contacts {
 /// as SIMD lanes.
 pub const LANES: usize = 4;
 
+impl Contacts {
+    /// Reserves room for `n` more contacts.
+    pub(crate) fn reserve(&mut self, n: usize) {
+        self.a.reserve_exact(n);
+        self.b.reserve_exact(n);
+        self.normal.reserve_exact(n);
+        self.tan_phi.reserve_exact(n);
+        self.loaded_gap.reserve_exact(n);
+        self.lp_start.reserve_exact(n + 1);
+        self.joint.reserve_exact(n);
+    }
+}
+
 /// Per-lumped-point data, one array per component (structure of arrays), each contact's LPs
 /// starting at a multiple of [`LANES`]. Padding LPs have kn = ks = 0 and carry no force.
 #[derive(Debug, Clone, Default)]
@@ -135,6 +148,25 @@ impl LumpedPoints {
     pub fn is_empty(&self) -> bool {
         self.kn.is_empty()
     }
+    /// Reserves room for `n` more LPs (with strength and dashpot arrays when asked).
+    pub(crate) fn reserve(&mut self, n: usize, strength: bool, dashpots: bool) {
+        for k in 0..3 {
+            self.ra[k].reserve_exact(n);
+            self.rb[k].reserve_exact(n);
+            self.shear[k].reserve_exact(n);
+        }
+        self.kn.reserve_exact(n);
+        self.ks.reserve_exact(n);
+        if strength {
+            self.cohesion.reserve_exact(n);
+            self.tension.reserve_exact(n);
+        }
+        if dashpots {
+            self.cn.reserve_exact(n);
+            self.cs.reserve_exact(n);
+        }
+    }
+
     /// Appends one LP (padding when `kn` = `ks` = 0).
     pub(crate) fn push(&mut self, ra: [f64; 3], rb: [f64; 3], kn: f64, ks: f64) {
         for k in 0..3 {

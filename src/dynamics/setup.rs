@@ -53,7 +53,12 @@ pub struct Built {
 /// Builds the model of a validated scene (blocks given explicitly).
 pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
     match (&scene.blocks, &scene.slope) {
-        (Some(b), _) => build_from_blocks(scene, b.clone(), scene.contacts.pairs.clone(), mass_damping_dt),
+        (Some(b), _) => build_from_blocks(
+            scene,
+            b.clone(),
+            scene.contacts.pairs.clone(),
+            mass_damping_dt,
+        ),
         (None, Some(_)) => {
             let (specs, mut pairs, generated, warnings) = crate::scene::slope::expand_slope(scene)?;
             // The scene's own pairs (naming generated ids) override the generated joints.
@@ -65,7 +70,10 @@ pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built,
             built.generated = Some(generated);
             Ok(built)
         }
-        (None, None) => Err(SceneError::invalid("blocks", "missing: give blocks or slope")),
+        (None, None) => Err(SceneError::invalid(
+            "blocks",
+            "missing: give blocks or slope",
+        )),
     }
 }
 
@@ -179,20 +187,9 @@ pub fn build_from_blocks(
     );
     let rule = scene.contacts.lp_rule;
     let refine = scene.contacts.lp_refine;
-    let lp_geom: Vec<_> = faces
-        .par_iter()
-        .map(|f| lumped_points(&f.polygon, rule, refine))
-        .collect();
+    drop(polys);
 
-    support_warnings(
-        &faces,
-        &lp_geom,
-        &props,
-        &fixed,
-        &specs,
-        scene,
-        &mut warnings,
-    );
+    support_warnings(&faces, &props, &fixed, &specs, scene, &mut warnings);
 
     // Contact order for locality: by the smaller model index of the two blocks, then the other.
     let mut corder: Vec<usize> = (0..faces.len()).collect();
@@ -209,6 +206,20 @@ pub fn build_from_blocks(
     let mut elastic0 = 0.0;
     let mut any_strength = false;
     contacts.lp_start.push(0);
+    // Reserve exactly (growth by doubling would hold up to twice the LP arrays at once).
+    let per_triangle = if rule == crate::scene::LpRule::TriangleCentroid {
+        4usize.pow(refine)
+    } else {
+        1
+    };
+    let total: usize = faces
+        .iter()
+        .map(|f| (f.polygon.len() * per_triangle).div_ceil(LANES) * LANES)
+        .sum();
+    let strength = any_strength_possible(scene);
+    lps.reserve(total, strength, zc > 0.0);
+    let nc_total = faces.len();
+    contacts.reserve(nc_total);
     for &k in &corder {
         let f = &faces[k];
         let (sa, sb) = (f.a, f.b);
@@ -241,7 +252,7 @@ pub fn build_from_blocks(
             (false, true) => blocks.mass[mb],
             (false, false) => unreachable!("fixed-fixed contacts are never built"),
         };
-        for g in &lp_geom[k] {
+        for g in &lumped_points(&f.polygon, rule, refine) {
             let p = [g.position.x, g.position.y, g.position.z];
             let pb = v3::add(p, v3::scale(n, f.gap));
             let (kn, ks) = (law.kn * g.area, law.ks * g.area);
@@ -251,8 +262,10 @@ pub fn build_from_blocks(
                 kn,
                 ks,
             );
-            lps.cohesion.push(law.cohesion * g.area);
-            lps.tension.push(law.tensile_strength * g.area);
+            if strength {
+                lps.cohesion.push(law.cohesion * g.area);
+                lps.tension.push(law.tensile_strength * g.area);
+            }
             if zc > 0.0 {
                 lps.cn.push(2.0 * zc * (m_eff * kn).sqrt());
                 lps.cs.push(2.0 * zc * (m_eff * ks).sqrt());
@@ -265,8 +278,10 @@ pub fn build_from_blocks(
         // Pad to whole lane groups with inert points.
         while lps.len() % LANES != 0 {
             lps.push([0.0; 3], [0.0; 3], 0.0, 0.0);
-            lps.cohesion.push(0.0);
-            lps.tension.push(0.0);
+            if strength {
+                lps.cohesion.push(0.0);
+                lps.tension.push(0.0);
+            }
             if zc > 0.0 {
                 lps.cn.push(0.0);
                 lps.cs.push(0.0);
@@ -456,7 +471,6 @@ impl Built {
 /// points put its weight outside their support (see [`crate::contact::support`]).
 fn support_warnings(
     faces: &[crate::contact::ContactFace],
-    lp_geom: &[Vec<crate::contact::lumped::LumpedPointGeom>],
     props: &[crate::geometry::MassProperties],
     fixed: &[bool],
     specs: &[BlockSpec],
@@ -486,7 +500,7 @@ fn support_warnings(
         let verdict = classify(
             &f.polygon,
             f.normal,
-            &lp_geom[list[0]],
+            &lumped_points(&f.polygon, scene.contacts.lp_rule, scene.contacts.lp_refine),
             scene.contacts.lp_rule,
             props[s].centroid,
             g,
@@ -502,6 +516,14 @@ fn support_warnings(
             ));
         }
     }
+}
+
+/// Whether any joint of the scene has cohesion or tensile strength.
+fn any_strength_possible(scene: &Scene) -> bool {
+    scene
+        .joints
+        .values()
+        .any(|j| j.cohesion > 0.0 || j.tensile_strength > 0.0)
 }
 
 fn transpose(m: &[f64; 9]) -> [f64; 9] {

@@ -27,7 +27,13 @@ fn strength_reduction_factor_of_a_cohesive_planar_block_is_the_limit_equilibrium
     });
     let r = run_value(&v, None);
     let fos = r.fos.as_ref().expect("fos report");
-    println!("SRM {:.4} bracket {:?} vs LE {le:.4}; {} trials, {:.3} s", fos.factor, fos.bracket, fos.trials.len(), r.wall_seconds);
+    println!(
+        "SRM {:.4} bracket {:?} vs LE {le:.4}; {} trials, {:.3} s",
+        fos.factor,
+        fos.bracket,
+        fos.trials.len(),
+        r.wall_seconds
+    );
     assert!((fos.factor - le).abs() / le < 0.01);
     assert!(fos.bracket[1] - fos.bracket[0] <= 0.01 + 1e-12);
     assert!(fos.bracket[0] <= le * 1.01 && le <= fos.bracket[1] * 1.01);
@@ -60,5 +66,9 @@ fn a_block_that_fails_at_every_factor_reports_the_lower_end() {
     let r = run_value(&v, None);
     let fos = r.fos.as_ref().unwrap();
     assert_eq!(fos.factor, 0.5);
-    assert!(r.diagnostics.warnings.iter().any(|w| w.contains("fails even at the lowest")));
+    assert!(r
+        .diagnostics
+        .warnings
+        .iter()
+        .any(|w| w.contains("fails even at the lowest")));
 }
