@@ -40,8 +40,6 @@ pub struct Built {
     pub length_scale: f64,
     /// Warnings found during set-up.
     pub warnings: Vec<String>,
-    /// The explicit block list used (after expanding a slope form).
-    pub block_specs: Vec<BlockSpec>,
     /// What the slope form generated (`diagnostics.generated`), when the scene used one.
     pub generated: Option<serde_json::Value>,
     /// Scene index of each model index (the inverse of `model_index`).
@@ -53,17 +51,12 @@ pub struct Built {
 /// Builds the model of a validated scene (blocks given explicitly).
 pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
     match (&scene.blocks, &scene.slope) {
-        (Some(b), _) => build_from_blocks(
-            scene,
-            b.clone(),
-            scene.contacts.pairs.clone(),
-            mass_damping_dt,
-        ),
+        (Some(b), _) => build_from_blocks(scene, b, &scene.contacts.pairs, mass_damping_dt),
         (None, Some(_)) => {
             let (specs, mut pairs, generated, warnings) = crate::scene::slope::expand_slope(scene)?;
             // The scene's own pairs (naming generated ids) override the generated joints.
             pairs.extend(scene.contacts.pairs.iter().cloned());
-            let mut built = build_from_blocks(scene, specs, pairs, mass_damping_dt)?;
+            let mut built = build_from_blocks(scene, &specs, &pairs, mass_damping_dt)?;
             let mut all = warnings;
             all.append(&mut built.warnings);
             built.warnings = all;
@@ -82,8 +75,8 @@ pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built,
 /// rebuilt by [`Built::set_time_step`] otherwise).
 pub fn build_from_blocks(
     scene: &Scene,
-    specs: Vec<BlockSpec>,
-    pairs: Vec<PairSpec>,
+    specs: &[BlockSpec],
+    pairs: &[PairSpec],
     mass_damping_dt: Option<f64>,
 ) -> Result<Built, SceneError> {
     let n = specs.len();
@@ -98,6 +91,17 @@ pub fn build_from_blocks(
         .map(|b| scene.materials[&b.material].density)
         .collect();
     let props: Vec<_> = polys.par_iter().map(|p| p.mass_properties()).collect();
+
+    // Contact faces (scene indices), then LPs.
+    let faces = find_contacts(
+        &polys,
+        &fixed,
+        scene.contacts.tolerance,
+        scene.contacts.max_gap,
+    );
+    let rule = scene.contacts.lp_rule;
+    let refine = scene.contacts.lp_refine;
+    drop(polys);
 
     // Model order: free blocks first, each group in scene order.
     let mut order: Vec<usize> = (0..n).filter(|&i| !fixed[i]).collect();
@@ -177,17 +181,6 @@ pub fn build_from_blocks(
         };
         pair_joint.insert((a.min(b), a.max(b)), joint_of[p.joint.as_str()]);
     }
-
-    // Contact faces (scene indices), then LPs.
-    let faces = find_contacts(
-        &polys,
-        &fixed,
-        scene.contacts.tolerance,
-        scene.contacts.max_gap,
-    );
-    let rule = scene.contacts.lp_rule;
-    let refine = scene.contacts.lp_refine;
-    drop(polys);
 
     support_warnings(&faces, &props, &fixed, &specs, scene, &mut warnings);
 
@@ -383,7 +376,6 @@ pub fn build_from_blocks(
         initial_elastic_energy: elastic0,
         length_scale,
         warnings,
-        block_specs: specs,
         inertia_world,
         order,
         generated: None,
