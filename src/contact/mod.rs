@@ -127,7 +127,7 @@ pub fn find_contacts(
     };
     let mut out: Vec<ContactFace> = starts
         .par_windows(2)
-        .flat_map_iter(|w| {
+        .map_init(Scratch::default, |scratch, w| {
             let cell = &entries[w[0]..w[1]];
             let here = Grid::unkey(cell[0].0);
             let mut found = Vec::new();
@@ -151,14 +151,23 @@ pub fn find_contacts(
                     } else {
                         (i.min(j), i.max(j))
                     };
-                    pair_contacts(blocks, a, b, &params, &mut found);
+                    pair_contacts(blocks, a, b, &params, scratch, &mut found);
                 }
             }
             found
         })
+        .flatten_iter()
         .collect();
     out.par_sort_unstable_by_key(|c| (c.a, c.b, c.face_a, c.face_b));
     out
+}
+
+/// Reusable buffers of the narrow phase (one per worker task), to keep it allocation-free.
+#[derive(Default)]
+struct Scratch {
+    clip: Vec<P2>,
+    poly: Vec<P2>,
+    next: Vec<P2>,
 }
 
 /// Coplanarity and gap settings of one search.
@@ -259,6 +268,7 @@ fn pair_contacts(
     a: usize,
     b: usize,
     p: &Params,
+    scratch: &mut Scratch,
     out: &mut Vec<ContactFace>,
 ) {
     let (pa, pb) = (&blocks[a], &blocks[b]);
@@ -280,7 +290,7 @@ fn pair_contacts(
             if !boxes_may_overlap(pa, fa, pb, fb, p) {
                 continue;
             }
-            if let Some(c) = face_pair(pa, fa, pb, fb, p) {
+            if let Some(c) = face_pair(pa, fa, pb, fb, p, scratch) {
                 out.push(ContactFace {
                     a,
                     b,
@@ -331,6 +341,7 @@ fn face_pair(
     pb: &ConvexPolyhedron,
     fb: usize,
     p: &Params,
+    scratch: &mut Scratch,
 ) -> Option<ContactFace> {
     let (face_a, face_b) = (&pa.faces[fa], &pb.faces[fb]);
     let n = face_a.normal;
@@ -343,27 +354,21 @@ fn face_pair(
         let d = x - o;
         P2::new(u.dot(&d), w.dot(&d))
     };
-    let clip: Vec<P2> = face_a
-        .vertices
-        .iter()
-        .map(|&i| to2(&pa.vertices[i]))
-        .collect();
+    let Scratch { clip, poly, next } = scratch;
+    clip.clear();
+    clip.extend(face_a.vertices.iter().map(|&i| to2(&pa.vertices[i])));
     // Face b is counter-clockwise about n_b ≈ −n: reversed, it is counter-clockwise about n.
-    let subject: Vec<P2> = face_b
-        .vertices
-        .iter()
-        .rev()
-        .map(|&i| to2(&pb.vertices[i]))
-        .collect();
-    let scale =
-        diameter(&clip, |a, b| (a - b).norm()).max(diameter(&subject, |a, b| (a - b).norm()));
+    poly.clear();
+    poly.extend(face_b.vertices.iter().rev().map(|&i| to2(&pb.vertices[i])));
+    let scale = diameter(clip, |a, b| (a - b).norm()).max(diameter(poly, |a, b| (a - b).norm()));
     if scale.is_nan() || scale <= 0.0 {
         return None;
     }
     let eps = 1e-10 * scale;
-    let mut poly = clip_convex(&subject, &clip, eps);
+    clip_convex(poly, clip, next, eps);
     let merge = (1e-9 * scale).max(p.tolerance.min(1e-3 * scale));
-    clean_polygon(&mut poly, merge);
+    clean_polygon(poly, merge);
+    let poly = &*poly;
     if poly.len() < 3 {
         return None;
     }
@@ -376,7 +381,7 @@ fn face_pair(
         area += t;
         moment += (q + r) * (t / 3.0);
     }
-    let diam = diameter(&poly, |a, b| (a - b).norm());
+    let diam = diameter(poly, |a, b| (a - b).norm());
     if area.is_nan() || area <= diam * p.tolerance.max(1e-9 * diam) {
         return None;
     }
@@ -406,11 +411,10 @@ fn face_pair(
     })
 }
 
-/// Sutherland–Hodgman: the part of convex `subject` inside convex `clip` (both
-/// counter-clockwise). Points within `eps` of a clip edge count as inside.
-fn clip_convex(subject: &[P2], clip: &[P2], eps: f64) -> Vec<P2> {
-    let mut cur = subject.to_vec();
-    let mut next = Vec::with_capacity(cur.len() + clip.len());
+/// Sutherland–Hodgman: replaces convex `cur` by its part inside convex `clip` (both
+/// counter-clockwise; empty if less than a triangle is left). Points within `eps` of a clip
+/// edge count as inside. `next` is a scratch buffer.
+fn clip_convex(cur: &mut Vec<P2>, clip: &[P2], next: &mut Vec<P2>, eps: f64) {
     for k in 0..clip.len() {
         let a = clip[k];
         let e = clip[(k + 1) % clip.len()] - a;
@@ -431,12 +435,12 @@ fn clip_convex(subject: &[P2], clip: &[P2], eps: f64) -> Vec<P2> {
                 next.push(s + (t - s) * (ds / (ds - dt)));
             }
         }
-        std::mem::swap(&mut cur, &mut next);
+        std::mem::swap(cur, next);
         if cur.len() < 3 {
-            return Vec::new();
+            cur.clear();
+            return;
         }
     }
-    cur
 }
 
 /// Removes corners closer than `merge` to their predecessor, then corners within `merge` of
@@ -477,7 +481,7 @@ fn clean_polygon(poly: &mut Vec<P2>, merge: f64) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use nalgebra::{Unit, UnitQuaternion};
 
@@ -711,7 +715,7 @@ mod tests {
         );
     }
 
-    fn peak_rss_mb() -> f64 {
+    pub(crate) fn peak_rss_mb() -> f64 {
         let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
         s.lines()
             .find(|l| l.starts_with("VmHWM:"))
@@ -720,20 +724,40 @@ mod tests {
             .unwrap_or(f64::NAN)
     }
 
+    /// User + system CPU seconds of this process so far (Linux).
+    pub(crate) fn cpu_seconds() -> f64 {
+        let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+        let f: Vec<&str> = s
+            .rsplit(')')
+            .next()
+            .unwrap_or("")
+            .split_whitespace()
+            .collect();
+        let ticks = |i: usize| {
+            f.get(i)
+                .and_then(|x| x.parse::<f64>().ok())
+                .unwrap_or(f64::NAN)
+        };
+        (ticks(11) + ticks(12)) / 100.0
+    }
+
     fn timed_grid(n: usize) {
         let t0 = std::time::Instant::now();
         let (blocks, fixed) = grid(n, n, n);
         let t1 = std::time::Instant::now();
         println!("after building blocks: peak RSS {:.0} MB", peak_rss_mb());
+        let c1 = cpu_seconds();
         let cs = find_contacts(&blocks, &fixed, 1e-6, 0.0);
         let t2 = std::time::Instant::now();
+        let cpu = cpu_seconds() - c1;
         let expect = 3 * n * n * (n - 1) + n * n;
         println!(
-            "grid {n}^3: {} blocks, {} contacts, build {:.2} s, find_contacts {:.2} s, peak RSS {:.0} MB, threads {}",
+            "grid {n}^3: {} blocks, {} contacts, build {:.2} s, find_contacts {:.2} s (cpu {:.2} s), peak RSS {:.0} MB, threads {}",
             blocks.len(),
             cs.len(),
             (t1 - t0).as_secs_f64(),
             (t2 - t1).as_secs_f64(),
+            cpu,
             peak_rss_mb(),
             rayon::current_num_threads()
         );

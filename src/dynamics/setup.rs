@@ -40,8 +40,8 @@ pub struct Built {
     pub length_scale: f64,
     /// Warnings found during set-up.
     pub warnings: Vec<String>,
-    /// The explicit block list used (after expanding a slope form).
-    pub block_specs: Vec<BlockSpec>,
+    /// What the slope form generated (`diagnostics.generated`), when the scene used one.
+    pub generated: Option<serde_json::Value>,
     /// Scene index of each model index (the inverse of `model_index`).
     pub order: Vec<usize>,
     /// World inertia tensors of the free blocks at set-up (model order), kg·m².
@@ -50,17 +50,24 @@ pub struct Built {
 
 /// Builds the model of a validated scene (blocks given explicitly).
 pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
-    let (specs, pairs) = match (&scene.blocks, &scene.slope) {
-        (Some(b), _) => (b.clone(), scene.contacts.pairs.clone()),
+    match (&scene.blocks, &scene.slope) {
+        (Some(b), _) => build_from_blocks(scene, b, &scene.contacts.pairs, mass_damping_dt),
         (None, Some(_)) => {
-            return Err(SceneError::invalid(
-                "slope",
-                "the slope form is not available in this build",
-            ));
+            let (specs, mut pairs, generated, warnings) = crate::scene::slope::expand_slope(scene)?;
+            // The scene's own pairs (naming generated ids) override the generated joints.
+            pairs.extend(scene.contacts.pairs.iter().cloned());
+            let mut built = build_from_blocks(scene, &specs, &pairs, mass_damping_dt)?;
+            let mut all = warnings;
+            all.append(&mut built.warnings);
+            built.warnings = all;
+            built.generated = Some(generated);
+            Ok(built)
         }
-        (None, None) => return Err(SceneError::invalid("blocks", "missing")),
-    };
-    build_from_blocks(scene, specs, pairs, mass_damping_dt)
+        (None, None) => Err(SceneError::invalid(
+            "blocks",
+            "missing: give blocks or slope",
+        )),
+    }
 }
 
 /// Builds the model from an explicit block list (the scene's, or one generated from a slope).
@@ -68,8 +75,8 @@ pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built,
 /// rebuilt by [`Built::set_time_step`] otherwise).
 pub fn build_from_blocks(
     scene: &Scene,
-    specs: Vec<BlockSpec>,
-    pairs: Vec<PairSpec>,
+    specs: &[BlockSpec],
+    pairs: &[PairSpec],
     mass_damping_dt: Option<f64>,
 ) -> Result<Built, SceneError> {
     let n = specs.len();
@@ -84,6 +91,17 @@ pub fn build_from_blocks(
         .map(|b| scene.materials[&b.material].density)
         .collect();
     let props: Vec<_> = polys.par_iter().map(|p| p.mass_properties()).collect();
+
+    // Contact faces (scene indices), then LPs.
+    let faces = find_contacts(
+        &polys,
+        &fixed,
+        scene.contacts.tolerance,
+        scene.contacts.max_gap,
+    );
+    let rule = scene.contacts.lp_rule;
+    let refine = scene.contacts.lp_refine;
+    drop(polys);
 
     // Model order: free blocks first, each group in scene order.
     let mut order: Vec<usize> = (0..n).filter(|&i| !fixed[i]).collect();
@@ -164,29 +182,7 @@ pub fn build_from_blocks(
         pair_joint.insert((a.min(b), a.max(b)), joint_of[p.joint.as_str()]);
     }
 
-    // Contact faces (scene indices), then LPs.
-    let faces = find_contacts(
-        &polys,
-        &fixed,
-        scene.contacts.tolerance,
-        scene.contacts.max_gap,
-    );
-    let rule = scene.contacts.lp_rule;
-    let refine = scene.contacts.lp_refine;
-    let lp_geom: Vec<_> = faces
-        .par_iter()
-        .map(|f| lumped_points(&f.polygon, rule, refine))
-        .collect();
-
-    support_warnings(
-        &faces,
-        &lp_geom,
-        &props,
-        &fixed,
-        &specs,
-        scene,
-        &mut warnings,
-    );
+    support_warnings(&faces, &props, &fixed, &specs, scene, &mut warnings);
 
     // Contact order for locality: by the smaller model index of the two blocks, then the other.
     let mut corder: Vec<usize> = (0..faces.len()).collect();
@@ -203,6 +199,20 @@ pub fn build_from_blocks(
     let mut elastic0 = 0.0;
     let mut any_strength = false;
     contacts.lp_start.push(0);
+    // Reserve exactly (growth by doubling would hold up to twice the LP arrays at once).
+    let per_triangle = if rule == crate::scene::LpRule::TriangleCentroid {
+        4usize.pow(refine)
+    } else {
+        1
+    };
+    let total: usize = faces
+        .iter()
+        .map(|f| (f.polygon.len() * per_triangle).div_ceil(LANES) * LANES)
+        .sum();
+    let strength = any_strength_possible(scene);
+    lps.reserve(total, strength, zc > 0.0);
+    let nc_total = faces.len();
+    contacts.reserve(nc_total);
     for &k in &corder {
         let f = &faces[k];
         let (sa, sb) = (f.a, f.b);
@@ -235,7 +245,7 @@ pub fn build_from_blocks(
             (false, true) => blocks.mass[mb],
             (false, false) => unreachable!("fixed-fixed contacts are never built"),
         };
-        for g in &lp_geom[k] {
+        for g in &lumped_points(&f.polygon, rule, refine) {
             let p = [g.position.x, g.position.y, g.position.z];
             let pb = v3::add(p, v3::scale(n, f.gap));
             let (kn, ks) = (law.kn * g.area, law.ks * g.area);
@@ -245,8 +255,10 @@ pub fn build_from_blocks(
                 kn,
                 ks,
             );
-            lps.cohesion.push(law.cohesion * g.area);
-            lps.tension.push(law.tensile_strength * g.area);
+            if strength {
+                lps.cohesion.push(law.cohesion * g.area);
+                lps.tension.push(law.tensile_strength * g.area);
+            }
             if zc > 0.0 {
                 lps.cn.push(2.0 * zc * (m_eff * kn).sqrt());
                 lps.cs.push(2.0 * zc * (m_eff * ks).sqrt());
@@ -259,8 +271,10 @@ pub fn build_from_blocks(
         // Pad to whole lane groups with inert points.
         while lps.len() % LANES != 0 {
             lps.push([0.0; 3], [0.0; 3], 0.0, 0.0);
-            lps.cohesion.push(0.0);
-            lps.tension.push(0.0);
+            if strength {
+                lps.cohesion.push(0.0);
+                lps.tension.push(0.0);
+            }
             if zc > 0.0 {
                 lps.cn.push(0.0);
                 lps.cs.push(0.0);
@@ -335,6 +349,7 @@ pub fn build_from_blocks(
         contact_damping: zc > 0.0,
         mass_damping: scene.control.damping.mass > 0.0,
         sliding_flags: true,
+        softening: true,
     };
     let joint_laws = joint_laws
         .into_iter()
@@ -361,9 +376,9 @@ pub fn build_from_blocks(
         initial_elastic_energy: elastic0,
         length_scale,
         warnings,
-        block_specs: specs,
         inertia_world,
         order,
+        generated: None,
     };
     if let Some(dt) = mass_damping_dt {
         built.set_time_step(scene.control.damping.mass, dt);
@@ -448,7 +463,6 @@ impl Built {
 /// points put its weight outside their support (see [`crate::contact::support`]).
 fn support_warnings(
     faces: &[crate::contact::ContactFace],
-    lp_geom: &[Vec<crate::contact::lumped::LumpedPointGeom>],
     props: &[crate::geometry::MassProperties],
     fixed: &[bool],
     specs: &[BlockSpec],
@@ -478,7 +492,7 @@ fn support_warnings(
         let verdict = classify(
             &f.polygon,
             f.normal,
-            &lp_geom[list[0]],
+            &lumped_points(&f.polygon, scene.contacts.lp_rule, scene.contacts.lp_refine),
             scene.contacts.lp_rule,
             props[s].centroid,
             g,
@@ -494,6 +508,14 @@ fn support_warnings(
             ));
         }
     }
+}
+
+/// Whether any joint of the scene has cohesion or tensile strength.
+fn any_strength_possible(scene: &Scene) -> bool {
+    scene
+        .joints
+        .values()
+        .any(|j| j.cohesion > 0.0 || j.tensile_strength > 0.0)
 }
 
 fn transpose(m: &[f64; 9]) -> [f64; 9] {
