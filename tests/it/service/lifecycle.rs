@@ -224,3 +224,93 @@ async fn sliding_block_lifecycle_matches_the_in_process_run_bit_for_bit() {
     );
     server.shutdown();
 }
+
+/// Collects what a run tells its observer, per trial.
+#[derive(Default)]
+struct Collect {
+    energy: std::collections::BTreeMap<u32, Vec<EnergyRecord>>,
+}
+
+impl slopedem::analysis::Observer for Collect {
+    fn on_energy(&mut self, trial: u32, record: &EnergyRecord) {
+        self.energy.entry(trial).or_default().push(*record);
+    }
+}
+
+#[tokio::test]
+async fn a_factor_of_safety_job_stores_every_trial_and_the_report() {
+    // A cohesive slab on a 30° plane (as in the FoS physics test), searched by strength reduction.
+    let (psi, phi, b, h) = (30f64.to_radians(), 20f64.to_radians(), 4.0, 0.02);
+    let w = 2600.0 * 9.81 * b * b * h;
+    let c = (1.3 * w * psi.sin() - w * psi.cos() * phi.tan()) / (b * b);
+    let scene = serde_json::json!({
+        "version": 1,
+        "label": "fos slab",
+        "gravity": [9.81 * psi.sin(), 0.0, -9.81 * psi.cos()],
+        "materials": {"rock": {"density": 2600.0}},
+        "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": 20.0, "cohesion": c, "tensile_strength": c}},
+        "blocks": [
+            {"id": "base", "material": "rock", "fixed": true, "box": {"center": [0, 0, -0.5], "size": [40, 8, 1]}},
+            {"id": "slab", "material": "rock", "box": {"center": [0, 0, h / 2.0], "size": [b, b, h]}}
+        ],
+        "control": {"duration": 1.0, "record_every": 10, "analysis": "fos",
+                    "damping": {"contact": 0.3}, "stop": {"mode": "nonsliding_energy", "tolerance": 1e-6}}
+    })
+    .to_string();
+    let parsed = slopedem::scene::parse_scene(&scene).expect("scene parses");
+    let mut collect = Collect::default();
+    let expected = run(
+        &parsed,
+        &RunOptions {
+            threads: Some(1),
+            max_wall_seconds: None,
+        },
+        &mut collect,
+    )
+    .expect("run");
+    let want_fos = expected.fos.as_ref().expect("fos report");
+
+    let db = TempDb::new();
+    let server = Server::start(config(&db.path));
+    let client = Client::new(&server);
+    let id = client.submit(&scene).await;
+    let job = client.wait_finished(&id, Duration::from_secs(120)).await;
+    assert_eq!(job["status"], "done", "{job}");
+
+    let result = client.get("/v1/jobs/{id}/result", &[&id], "").await;
+    let doc: ResultDoc = serde_json::from_str(&result.text).expect("a result document");
+    let fos = doc.fos.as_ref().expect("fos in the stored result");
+    assert_eq!(fos.factor.to_bits(), want_fos.factor.to_bits());
+    assert_eq!(fos.trials.len(), want_fos.trials.len());
+    let summary = client.get("/v1/jobs/{id}/summary", &[&id], "").await;
+    assert_eq!(
+        summary.json["fos"]["factor"].as_f64().map(f64::to_bits),
+        Some(want_fos.factor.to_bits())
+    );
+
+    // Every trial's series is stored under its own index, exactly as the solver reported it.
+    assert!(collect.energy.len() > 2, "equilibrium and several trials");
+    for (trial, want) in &collect.energy {
+        let r = client
+            .get(
+                "/v1/jobs/{id}/energy",
+                &[&id],
+                &format!("trial={trial}&limit=100000"),
+            )
+            .await;
+        assert_eq!(
+            records(r.json["records"].as_array().unwrap()),
+            *want,
+            "trial {trial}"
+        );
+        let s = client
+            .get(
+                "/v1/jobs/{id}/slides",
+                &[&id],
+                &format!("trial={trial}&step=0"),
+            )
+            .await;
+        assert_eq!(s.status, 200, "{}", s.text);
+    }
+    server.shutdown();
+}
