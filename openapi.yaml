@@ -478,12 +478,17 @@ components:
     Progress:
       type: object
       additionalProperties: false
-      required: [trial, step, time, kinetic]
+      required: [trial, step, time, kinetic, bracket]
       properties:
-        trial: { type: integer, minimum: 0, description: Strength-reduction trial. }
-        step: { type: integer, minimum: 0, description: Steps done. }
+        trial: { type: integer, minimum: 0, description: Strength-reduction trial (0 for a dynamic run). }
+        step: { type: integer, minimum: 0, description: Steps done in that trial. }
         time: { type: number, description: Simulated time, s. }
         kinetic: { type: number, description: Kinetic energy at the last record, J. }
+        bracket:
+          description: The current [stable, failed] bracket of a factor-of-safety search; null otherwise.
+          oneOf:
+            - { type: array, items: { type: number }, minItems: 2, maxItems: 2 }
+            - { type: "null" }
 
     Job:
       type: object

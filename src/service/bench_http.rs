@@ -185,6 +185,7 @@ pub async fn bench_energy_store(
                 step: end,
                 time: end as f64 * 1.0e-5,
                 kinetic: 0.0,
+                bracket: None,
             },
         };
         store.record_progress(&job.lease, &batch).await?;

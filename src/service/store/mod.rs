@@ -103,6 +103,8 @@ pub struct JobProgress {
     pub time: f64,
     /// Kinetic energy at the last record, J.
     pub kinetic: f64,
+    /// Current [stable, failed] bracket of a factor-of-safety search (None otherwise).
+    pub bracket: Option<[f64; 2]>,
 }
 
 /// One job as stored (without its scene text, see [`JobStore::scene`]).

@@ -38,7 +38,8 @@ macro_rules! now_sql {
 macro_rules! job_cols {
     () => {
         "seq, id, status, label, scene_hash, solver_version, attempts, cancel_requested, error, outcome, \
-         progress_trial, progress_step, progress_time, progress_kinetic, created_at, started_at, finished_at"
+         progress_trial, progress_step, progress_time, progress_kinetic, progress_bracket_lo, progress_bracket_hi, \
+         created_at, started_at, finished_at"
     };
 }
 
@@ -198,7 +199,8 @@ impl SqliteStore {
             "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ",
             now_sql!(),
             ", finished_at = NULL, error = NULL, outcome = NULL, ",
-            "progress_trial = 0, progress_step = 0, progress_time = 0.0, progress_kinetic = 0.0 ",
+            "progress_trial = 0, progress_step = 0, progress_time = 0.0, progress_kinetic = 0.0, ",
+            "progress_bracket_lo = NULL, progress_bracket_hi = NULL ",
             "WHERE seq = (SELECT seq FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1) AND status = 'queued' ",
             "RETURNING seq, id, attempts, scene"
         ))
@@ -224,7 +226,8 @@ impl SqliteStore {
     ) -> Result<LeaseState, StoreError> {
         let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
         let cancel: Option<bool> = sqlx::query_scalar(
-            "UPDATE jobs SET progress_trial = ?1, progress_step = ?2, progress_time = ?3, progress_kinetic = ?4 \
+            "UPDATE jobs SET progress_trial = ?1, progress_step = ?2, progress_time = ?3, progress_kinetic = ?4, \
+             progress_bracket_lo = ?7, progress_bracket_hi = ?8 \
              WHERE seq = ?5 AND status = 'running' AND attempts = ?6 RETURNING cancel_requested",
         )
         .bind(i64::from(batch.progress.trial))
@@ -233,6 +236,8 @@ impl SqliteStore {
         .bind(batch.progress.kinetic)
         .bind(lease.key)
         .bind(i64::from(lease.attempt))
+        .bind(batch.progress.bracket.map(|b| b[0]))
+        .bind(batch.progress.bracket.map(|b| b[1]))
         .fetch_optional(&mut *tx)
         .await?;
         let Some(cancel_requested) = cancel else {
@@ -683,8 +688,8 @@ async fn clear_history(tx: &mut Tx, key: i64) -> Result<(), StoreError> {
         sqlx::query(sql).bind(key).execute(&mut **tx).await?;
     }
     sqlx::query(
-        "UPDATE jobs SET progress_trial = 0, progress_step = 0, progress_time = 0.0, progress_kinetic = 0.0 \
-         WHERE seq = ?1",
+        "UPDATE jobs SET progress_trial = 0, progress_step = 0, progress_time = 0.0, progress_kinetic = 0.0, \
+         progress_bracket_lo = NULL, progress_bracket_hi = NULL WHERE seq = ?1",
     )
     .bind(key)
     .execute(&mut **tx)
@@ -864,6 +869,13 @@ fn job_from_row(r: &SqliteRow) -> Result<JobRecord, StoreError> {
             step: to_u64(r.try_get("progress_step")?, "progress_step")?,
             time: r.try_get("progress_time")?,
             kinetic: r.try_get("progress_kinetic")?,
+            bracket: match (
+                r.try_get("progress_bracket_lo")?,
+                r.try_get("progress_bracket_hi")?,
+            ) {
+                (Some(lo), Some(hi)) => Some([lo, hi]),
+                _ => None,
+            },
         },
         created_at: r.try_get("created_at")?,
         started_at: r.try_get("started_at")?,

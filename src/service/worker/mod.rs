@@ -299,6 +299,7 @@ async fn finish_done(
                 step: doc.steps,
                 time: doc.time,
                 kinetic: 0.0,
+                bracket: None,
             },
         };
         if let Err(e) = store.record_progress(lease, &batch).await {

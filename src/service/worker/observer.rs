@@ -173,6 +173,11 @@ impl Observer for JobObserver {
             } else {
                 last.kinetic
             },
+            // A search's bracket only narrows; keep the last one between rounds.
+            bracket: progress
+                .bracket
+                .filter(|b| b.iter().all(|x| x.is_finite()))
+                .or(last.bracket),
         };
         if self.shutdown.load(Ordering::Relaxed) {
             self.stop.raise(StopCause::Shutdown);

@@ -56,6 +56,11 @@ async fn sliding_block_lifecycle_matches_the_in_process_run_bit_for_bit() {
 
     let expected = in_process(SLIDING_BLOCK);
     assert_eq!(job["outcome"], expected.outcome.as_str());
+    assert_eq!(
+        job["progress"]["bracket"],
+        Value::Null,
+        "a dynamic run has no bracket"
+    );
     assert_eq!(job["progress"]["step"], expected.steps);
 
     // The result document: the same numbers as the in-process run, bit for bit.
@@ -276,6 +281,10 @@ async fn a_factor_of_safety_job_stores_every_trial_and_the_report() {
     let id = client.submit(&scene).await;
     let job = client.wait_finished(&id, Duration::from_secs(120)).await;
     assert_eq!(job["status"], "done", "{job}");
+    let bracket = job["progress"]["bracket"]
+        .as_array()
+        .expect("the search's last bracket");
+    assert!(bracket[0].as_f64() <= bracket[1].as_f64(), "{job}");
 
     let result = client.get("/v1/jobs/{id}/result", &[&id], "").await;
     let doc: ResultDoc = serde_json::from_str(&result.text).expect("a result document");

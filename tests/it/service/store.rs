@@ -41,6 +41,7 @@ fn batch(steps: std::ops::Range<u64>) -> ProgressBatch {
             step: steps.end,
             time: 0.0,
             kinetic: 0.0,
+            bracket: None,
         },
     }
 }
