@@ -156,20 +156,17 @@ pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
                 kin[o] = e;
             }
             if mode.drift {
-                pos[o] = add(pos[o], scale(v_new, dt));
-                if ROT {
-                    let q = free_rotor_with(
-                        quat[o],
-                        &rot[o],
-                        l_new,
-                        inv_inertia[i],
-                        rotor_ref[i] as usize,
-                        dt,
-                    );
-                    quat[o] = q;
-                    rot[o] = q_to_mat(q);
-                    omega[o] = world_omega(&rot[o], inv_inertia[i], l_new);
-                }
+                drift_one::<ROT>(
+                    &mut pos[o],
+                    &mut quat[o],
+                    &mut rot[o],
+                    &mut omega[o],
+                    v_new,
+                    l_new,
+                    inv_inertia[i],
+                    rotor_ref[i],
+                    dt,
+                );
             }
         }
     });
@@ -203,22 +200,43 @@ pub(crate) fn drift<const ROT: bool>(b: &mut BlockState, dt: f64, chunks: &[usiz
         };
         for i in i0..i1 {
             let o = i - i0;
-            pos[o] = add(pos[o], scale(vel[i], dt));
-            if ROT {
-                let q = free_rotor_with(
-                    quat[o],
-                    &rot[o],
-                    ang[i],
-                    inv_inertia[i],
-                    rotor_ref[i] as usize,
-                    dt,
-                );
-                quat[o] = q;
-                rot[o] = q_to_mat(q);
-                omega[o] = world_omega(&rot[o], inv_inertia[i], ang[i]);
-            }
+            drift_one::<ROT>(
+                &mut pos[o],
+                &mut quat[o],
+                &mut rot[o],
+                &mut omega[o],
+                vel[i],
+                ang[i],
+                inv_inertia[i],
+                rotor_ref[i],
+                dt,
+            );
         }
     });
+}
+
+/// Drifts one block: x += v·Δt and, with rotation, the free-rotor turn of its orientation
+/// with angular momentum `l`, then its rotation matrix and ω.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn drift_one<const ROT: bool>(
+    pos: &mut [f64; 3],
+    quat: &mut [f64; 4],
+    rot: &mut [f64; 9],
+    omega: &mut [f64; 3],
+    v: [f64; 3],
+    l: [f64; 3],
+    inv_i: [f64; 3],
+    rotor_ref: u8,
+    dt: f64,
+) {
+    *pos = add(*pos, scale(v, dt));
+    if ROT {
+        let q = free_rotor_with(*quat, rot, l, inv_i, rotor_ref as usize, dt);
+        *quat = q;
+        *rot = q_to_mat(q);
+        *omega = world_omega(rot, inv_i, l);
+    }
 }
 
 /// Ends a run on the step just kicked: velocities at the step itself, v_n = (v⁻ + v⁺)/2,
