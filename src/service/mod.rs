@@ -109,9 +109,13 @@ impl From<ServeArgs> for ServiceConfig {
     }
 }
 
-/// A started service: HTTP server, workers and store.
+/// A started service: HTTP server, workers and store. Stop it with
+/// [`RunningService::shutdown`]; merely dropping it leaves its tasks running until the tokio
+/// runtime ends (and releases the database lock).
 pub struct RunningService {
     addr: SocketAddr,
+    /// Held while the service runs: one server per database file.
+    _db_lock: std::fs::File,
     store: store::DynStore,
     stopping: Arc<AtomicBool>,
     stop_tx: watch::Sender<bool>,
@@ -152,6 +156,7 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
     if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
+    let db_lock = lock_database(&config.db)?;
     let store = store::open(&config.db)
         .await
         .with_context(|| format!("opening {}", config.db.display()))?;
@@ -203,6 +208,7 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
     );
     tracing::info!(%addr, db = %config.db.display(), workers = config.workers, threads, "slopedem service started");
     Ok(RunningService {
+        _db_lock: db_lock,
         addr,
         store,
         stopping,
@@ -210,6 +216,32 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
         server,
         workers,
     })
+}
+
+/// Takes an exclusive lock on `<db>.lock`: start-up recovery requeues every `running` job,
+/// which is only right when no other server is using the same database file. The operating
+/// system releases the lock when the process ends, however it ends.
+fn lock_database(db: &std::path::Path) -> anyhow::Result<std::fs::File> {
+    let mut name = db.as_os_str().to_owned();
+    name.push(".lock");
+    let path = PathBuf::from(name);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .with_context(|| format!("opening {}", path.display()))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
+            "{} is in use by another slopedem server (lock {}); one server per database file",
+            db.display(),
+            path.display()
+        ),
+        Err(std::fs::TryLockError::Error(e)) => {
+            Err(e).with_context(|| format!("locking {}", path.display()))
+        }
+    }
 }
 
 /// `slopedem serve`: runs the service until SIGTERM or Ctrl-C, then stops cleanly.

@@ -363,3 +363,19 @@ async fn job_list_filters_by_status_and_pages_with_a_cursor() {
     assert_eq!(queued.json["jobs"].as_array().unwrap().len(), 6);
     server.shutdown();
 }
+
+#[tokio::test]
+async fn a_second_server_on_the_same_database_is_refused() {
+    let db = TempDb::new();
+    let mut cfg = config(&db.path);
+    cfg.workers = 0;
+    let server = Server::start(cfg.clone());
+    let err = match slopedem::service::start(cfg.clone()).await {
+        Ok(_) => panic!("a second server started on the same file"),
+        Err(e) => format!("{e:#}"),
+    };
+    assert!(err.contains("in use by another slopedem server"), "{err}");
+    server.shutdown();
+    // Once the first has stopped, the file is free again.
+    Server::start(cfg).shutdown();
+}

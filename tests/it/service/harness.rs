@@ -82,7 +82,7 @@ impl Server {
                 Ok(Stop::Graceful) => rt.block_on(service.shutdown()).expect("clean shutdown"),
                 // A crash: drop every task where it stands, no requeue, no clean close.
                 Ok(Stop::Crash) | Err(_) => {
-                    std::mem::forget(service);
+                    drop(service);
                     rt.shutdown_background();
                 }
             }
