@@ -80,18 +80,147 @@ type Piece = TaggedPolyhedron<Tag>;
 /// Generated blocks with everything the tests and the diagnostics need.
 struct Generated {
     solids: Vec<ConvexPolyhedron>,
-    #[cfg_attr(not(test), allow(dead_code))]
     tags: Vec<Vec<Tag>>,
     fixed: Vec<bool>,
     ids: Vec<String>,
-    #[cfg_attr(not(test), allow(dead_code))]
     contacts: Vec<ContactFace>,
     /// Joint name per contact.
-    #[cfg_attr(not(test), allow(dead_code))]
     joints: Vec<String>,
     pairs: Vec<PairSpec>,
     generated: Value,
     warnings: Vec<String>,
+}
+
+/// Which plane of the slope form a contact face lies on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaceSource {
+    /// A plane of `slope.joint_sets[i]`.
+    Set(usize),
+    /// `slope.planes[i]`.
+    Plane(usize),
+    /// A construction cut (convex decomposition of the profile).
+    Construction,
+}
+
+impl FaceSource {
+    /// The JSON path of the plane's definition: `joint_sets[0]`, `planes[1]` or `intact`.
+    pub fn label(self) -> String {
+        match self {
+            FaceSource::Set(i) => format!("joint_sets[{i}]"),
+            FaceSource::Plane(i) => format!("planes[{i}]"),
+            FaceSource::Construction => "intact".to_string(),
+        }
+    }
+}
+
+/// The generated blocks of a slope with their contact faces, for analyses that need the
+/// geometry (the kinematic and limit-equilibrium check, [`crate::analysis::kinematics`]).
+#[derive(Debug, Clone)]
+pub struct SlopeBlocks {
+    /// Block solids, world coordinates; block `i` has id `ids[i]`.
+    pub solids: Vec<ConvexPolyhedron>,
+    /// Fixed flag per block.
+    pub fixed: Vec<bool>,
+    /// Block ids (`s0`, `s1`, ...), as in the expanded scene.
+    pub ids: Vec<String>,
+    /// Every contact face between two generated blocks (fixed pairs included), as
+    /// [`find_contacts`] returns them.
+    pub contacts: Vec<ContactFace>,
+    /// Joint name per contact (after the persistence draw).
+    pub joints: Vec<String>,
+    /// Plane of origin per contact.
+    pub sources: Vec<FaceSource>,
+    /// Generation warnings.
+    pub warnings: Vec<String>,
+}
+
+/// Generates the blocks of `scene.slope` exactly as [`expand_slope`] does, keeping the
+/// contact faces and the plane each lies on.
+pub fn generate_blocks(scene: &Scene) -> Result<SlopeBlocks, SceneError> {
+    let g = generate(scene)?;
+    let sources = g
+        .contacts
+        .iter()
+        .map(|c| {
+            let (ta, tb) = (g.tags[c.a][c.face_a], g.tags[c.b][c.face_b]);
+            match if tb.priority() > ta.priority() {
+                tb
+            } else {
+                ta
+            } {
+                Tag::Set(si, _) => FaceSource::Set(si as usize),
+                Tag::Plane(i) => FaceSource::Plane(i as usize),
+                _ => FaceSource::Construction,
+            }
+        })
+        .collect();
+    Ok(SlopeBlocks {
+        solids: g.solids,
+        fixed: g.fixed,
+        ids: g.ids,
+        contacts: g.contacts,
+        joints: g.joints,
+        sources,
+        warnings: g.warnings,
+    })
+}
+
+/// One straight segment of the ground profile inside the domain, in the slope's frame
+/// ((x, z) of its ends, x increasing), with the world orientation of its outward surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProfileSegment {
+    /// Index of the segment along the clipped profile.
+    pub index: usize,
+    /// Start (x, z), slope frame.
+    pub from: [f64; 2],
+    /// End (x, z), slope frame.
+    pub to: [f64; 2],
+    /// Dip of the segment, degrees (0 for a bench or crest).
+    pub dip_deg: f64,
+    /// Dip direction of its outward (upward) normal, degrees clockwise from north, world.
+    pub dip_direction_deg: f64,
+}
+
+/// The segments of the ground profile clipped to the domain's x range (level beyond the
+/// given points, collinear points merged) and to its z range (segments wholly above the
+/// domain top or below its bottom are left out; the others are clipped to it).
+pub fn profile_segments(slope: &SlopeSpec) -> Vec<ProfileSegment> {
+    let (lo, hi) = (slope.domain.min, slope.domain.max);
+    let p = clip_profile(&slope.surface, lo[0], hi[0]);
+    let az = slope.x_azimuth_deg.unwrap_or(90.0);
+    let mut out = Vec::new();
+    for (k, w) in p.windows(2).enumerate() {
+        let ((x0, z0), (x1, z1)) = (w[0], w[1]);
+        if (z0 >= hi[2] && z1 >= hi[2]) || (z0 <= lo[2] && z1 <= lo[2]) {
+            continue;
+        }
+        // Clip to the z range along the segment.
+        let at = |z: f64| x0 + (z - z0) / (z1 - z0) * (x1 - x0);
+        let clip = |x: f64, z: f64| {
+            if z > hi[2] {
+                (at(hi[2]), hi[2])
+            } else if z < lo[2] {
+                (at(lo[2]), lo[2])
+            } else {
+                (x, z)
+            }
+        };
+        let (a, b) = (clip(x0, z0), clip(x1, z1));
+        let dip = ((z1 - z0).abs() / (x1 - x0)).atan().to_degrees();
+        let dd = if z1 < z0 { az } else { az + 180.0 };
+        out.push(ProfileSegment {
+            index: k,
+            from: [a.0, a.1],
+            to: [b.0, b.1],
+            dip_deg: dip,
+            dip_direction_deg: if dip == 0.0 {
+                0.0
+            } else {
+                dd.rem_euclid(360.0)
+            },
+        });
+    }
+    out
 }
 
 /// What [`expand_slope`] returns: the blocks, the contact pairs with their joints, the
@@ -755,7 +884,7 @@ impl Frame {
 
 /// Upward unit normal of a plane of dip `dip` and dip direction `dd` (degrees clockwise from
 /// north; x east, y north, z up).
-fn dip_normal(dip: f64, dd: f64) -> Vec3 {
+pub fn dip_normal(dip: f64, dd: f64) -> Vec3 {
     let (d, a) = (dip.to_radians(), dd.to_radians());
     Vec3::new(a.sin() * d.sin(), a.cos() * d.sin(), d.cos())
 }
