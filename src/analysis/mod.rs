@@ -1,11 +1,13 @@
-//! Drivers: one dynamic run of a scene (and, later, factor-of-safety searches), with the stop
-//! criteria of the seed paper (eq. 24, 25), divergence detection and the result document.
+//! Drivers: one dynamic run of a scene and factor-of-safety searches, with the stop criteria of
+//! the seed paper (eq. 24, 25), divergence detection and the result document; and the
+//! kinematic / limit-equilibrium check of slope scenes ([`kinematics`]).
 //!
 //! A caller (the CLI, the service's worker, a benchmark) passes an [`Observer`] that sees the
 //! energy records and slide-flag transitions as they happen and can cancel the run.
 
 pub mod dynamic;
 pub mod fos;
+pub mod kinematics;
 
 use crate::result::{EnergyRecord, ResultDoc};
 use crate::scene::Analysis;
