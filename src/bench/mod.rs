@@ -1,6 +1,7 @@
 //! `slopedem bench ...` subcommands: machine-readable JSON lines, with the core count.
 
 pub mod grid;
+pub mod slope;
 
 /// `slopedem bench` arguments.
 #[derive(Debug, Clone, clap::Args)]
@@ -14,6 +15,22 @@ pub struct BenchArgs {
 pub enum BenchCommand {
     /// Grid of unit cubes on a fixed base (contract section 3).
     Grid(GridArgs),
+    /// Generation and set-up of a jointed slope of about N blocks (issue 6).
+    Slope(SlopeArgs),
+}
+
+/// `slopedem bench slope` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SlopeArgs {
+    /// Target number of blocks (the joint spacing is chosen to give about this many).
+    #[arg(long, default_value_t = 10_000)]
+    pub blocks: usize,
+    /// Threads (default all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Also time the kinematic and limit-equilibrium check (it generates the slope again).
+    #[arg(long)]
+    pub kinematics: bool,
 }
 
 /// `slopedem bench grid` arguments.
@@ -43,6 +60,7 @@ pub struct GridArgs {
 pub fn main(args: BenchArgs) -> anyhow::Result<()> {
     match &args.which {
         BenchCommand::Grid(g) => grid::bench_grid(g),
+        BenchCommand::Slope(s) => slope::bench_slope(s),
     }
 }
 
