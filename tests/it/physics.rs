@@ -568,6 +568,41 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
         if let Some(o) = expect.get("outcome").and_then(Value::as_str) {
             assert_eq!(r.outcome.as_str(), o, "{name}: outcome");
         }
+        // Strength-reduction factor against a limit-equilibrium value (relative tolerance).
+        if let Some(want) = expect.get("fos").and_then(Value::as_f64) {
+            let tol = expect["fos_tolerance"].as_f64().unwrap_or(0.01);
+            let fos = r
+                .fos
+                .as_ref()
+                .unwrap_or_else(|| panic!("{name}: the result has no fos"));
+            println!(
+                "{name}: factor {} (bracket {:?}, {} trials) vs {want}",
+                fos.factor,
+                fos.bracket,
+                fos.trials.len()
+            );
+            assert!(
+                (fos.factor - want).abs() <= tol * want,
+                "{name}: factor {} vs {want}",
+                fos.factor
+            );
+        }
+        // Failure mechanism: the block's displacement points along trend/plunge.
+        if let Some(m) = expect.get("mechanism") {
+            let d = block(&r, m["block"].as_str().unwrap()).displacement;
+            let (t, p) = (
+                m["trend_deg"].as_f64().unwrap().to_radians(),
+                m["plunge_deg"].as_f64().unwrap().to_radians(),
+            );
+            let want = [t.sin() * p.cos(), t.cos() * p.cos(), -p.sin()];
+            let cos = (d[0] * want[0] + d[1] * want[1] + d[2] * want[2]) / norm(d);
+            let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
+            println!("{name}: displacement {d:?} is {angle:.3} deg off the expected direction");
+            assert!(
+                angle <= m["tolerance_deg"].as_f64().unwrap(),
+                "{name}: displacement {d:?} is {angle} deg off"
+            );
+        }
     }
     assert!(n >= 4, "found {n} examples");
 }
