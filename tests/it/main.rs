@@ -3,3 +3,4 @@
 mod physics;
 mod scene_errors;
 mod service;
+mod slope;
