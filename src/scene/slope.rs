@@ -449,7 +449,8 @@ fn generate(scene: &Scene) -> Result<Generated, SceneError> {
             dropped.push(i);
         }
     }
-    let dropped_volume: f64 = dropped.iter().map(|&i| shapes[i].0).sum();
+    // + 0.0: an empty f64 sum is −0.0.
+    let dropped_volume: f64 = dropped.iter().map(|&i| shapes[i].0).sum::<f64>() + 0.0;
     if merged > 0 || !dropped.is_empty() {
         let near = |pts: &[Vec3], more: bool| {
             let list: Vec<String> = pts.iter().map(|p| fmt_point(frame.to_world(*p))).collect();
