@@ -4,3 +4,4 @@ mod fos;
 mod physics;
 mod scene_errors;
 mod service;
+mod slope;
