@@ -1,6 +1,9 @@
 //! `slopedem bench ...` subcommands: machine-readable JSON lines, with the core count.
 
+pub mod accuracy;
 pub mod grid;
+pub mod harness;
+pub mod stability;
 
 /// `slopedem bench` arguments.
 #[derive(Debug, Clone, clap::Args)]
@@ -14,6 +17,33 @@ pub struct BenchArgs {
 pub enum BenchCommand {
     /// Grid of unit cubes on a fixed base (contract section 3).
     Grid(GridArgs),
+    /// Error against run time on scenes with exact answers (issue 4): writes
+    /// docs/accuracy.md and docs/accuracy.svg.
+    Accuracy(AccuracyArgs),
+    /// Stiff and extreme scenes, measured stability limit (issue 4): writes docs/stability.md.
+    Stability(StabilityArgs),
+}
+
+/// `slopedem bench accuracy` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct AccuracyArgs {
+    /// Directory for accuracy.md and accuracy.svg.
+    #[arg(long, default_value = "docs")]
+    pub out_dir: std::path::PathBuf,
+    /// The reduced sweep of the test suite (three time steps, lp_refine 0..2, short runs).
+    #[arg(long)]
+    pub quick: bool,
+}
+
+/// `slopedem bench stability` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct StabilityArgs {
+    /// Directory for stability.md.
+    #[arg(long, default_value = "docs")]
+    pub out_dir: std::path::PathBuf,
+    /// A reduced run (few steps, no bisection).
+    #[arg(long)]
+    pub quick: bool,
 }
 
 /// `slopedem bench grid` arguments.
@@ -43,6 +73,8 @@ pub struct GridArgs {
 pub fn main(args: BenchArgs) -> anyhow::Result<()> {
     match &args.which {
         BenchCommand::Grid(g) => grid::bench_grid(g),
+        BenchCommand::Accuracy(a) => accuracy::bench_accuracy(a),
+        BenchCommand::Stability(a) => stability::bench_stability(a),
     }
 }
 

@@ -1,5 +1,6 @@
 //! One integration-test binary (each tests/*.rs would link its own), with a module per area.
 
+mod accuracy;
 mod physics;
 mod scene_errors;
 mod service;
