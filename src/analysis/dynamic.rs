@@ -3,7 +3,9 @@
 
 use super::{Control, Observer, Progress, RunError, RunOptions};
 use crate::dynamics::{frequency_bound, v3, Built, Model, StepMode, Stepper, TimeStepBound};
-use crate::result::{BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings};
+use crate::result::{
+    BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings,
+};
 use crate::scene::{Scene, StopMode};
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -30,6 +32,31 @@ pub struct RunEnd {
     pub stop_reason: String,
     /// Steps taken.
     pub steps: u64,
+    /// For a strength-reduction trial: whether it failed (moved beyond the threshold, or did
+    /// not settle within the step budget).
+    pub failed: bool,
+    /// For a strength-reduction trial: largest block displacement from the trial's start, m.
+    pub max_displacement: f64,
+}
+
+/// Which run this is: a dynamic run, or one stage of a factor-of-safety search.
+#[derive(Debug, Clone, Default)]
+pub struct Stage {
+    /// Trial index reported to the observer (0: the dynamic run or the equilibrium stage).
+    pub trial: u32,
+    /// Present for strength-reduction trials: the stop rule of a trial.
+    pub fos: Option<TrialStop>,
+}
+
+/// The stop rule of a strength-reduction trial: stable when E'k falls below the stop
+/// tolerance with no block flagged and no block moved more than `failure_displacement` from
+/// `reference`; failed as soon as one has.
+#[derive(Debug, Clone)]
+pub struct TrialStop {
+    /// Failure threshold, m.
+    pub failure_displacement: f64,
+    /// Free-block positions at the start of the trial (model order).
+    pub reference: Vec<[f64; 3]>,
 }
 
 /// Everything a finished dynamic run knows, for building results (also used by the FoS driver).
@@ -102,34 +129,65 @@ pub fn prepare(scene: &Scene) -> Result<Prepared, RunError> {
         }
     };
     built.set_time_step(c.damping.mass, dt);
-    Ok(Prepared { built, bound, dt, warnings, setup_seconds: t0.elapsed().as_secs_f64() })
+    Ok(Prepared {
+        built,
+        bound,
+        dt,
+        warnings,
+        setup_seconds: t0.elapsed().as_secs_f64(),
+    })
 }
 
 /// Runs a dynamic analysis: set-up, the step loop, the result document.
-pub fn run_dynamic(scene: &Scene, options: &RunOptions, observer: &mut dyn Observer) -> Result<ResultDoc, RunError> {
+pub fn run_dynamic(
+    scene: &Scene,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
     let p = prepare(scene)?;
-    let run = step_loop(scene, p.built, p.dt, options, observer, 0, t0)?;
+    let run = step_loop(
+        scene,
+        p.built,
+        p.dt,
+        options,
+        observer,
+        &Stage::default(),
+        t0,
+    )?;
     let wall_seconds = t0.elapsed().as_secs_f64();
-    Ok(result_document(scene, run, &p.bound, p.dt, p.warnings, p.setup_seconds, wall_seconds))
+    Ok(result_document(
+        scene,
+        run,
+        &p.bound,
+        p.dt,
+        p.warnings,
+        p.setup_seconds,
+        wall_seconds,
+    ))
 }
 
-/// The step loop proper. `trial` tags observer calls (0 for a dynamic run).
+/// The step loop proper. `stage` tags observer calls and, for strength-reduction trials,
+/// replaces the scene's stop rule.
 pub fn step_loop(
     scene: &Scene,
     mut built: Built,
     dt: f64,
     options: &RunOptions,
     observer: &mut dyn Observer,
-    trial: u32,
+    stage: &Stage,
     t_start: Instant,
 ) -> Result<Run, RunError> {
     let c = &scene.control;
+    let trial = stage.trial;
+    let mut max_disp = 0.0f64;
     let stepper = Stepper::new(&built.model, built.plan, dt);
     let n_free = built.model.blocks.n_free;
     let record_every = c.record_every;
     let check_every = record_every.min(MAX_CHECK_INTERVAL);
-    let n_steps = c.max_steps.min(((c.duration / dt) - 1e-9).ceil().max(1.0) as u64);
+    let n_steps = c
+        .max_steps
+        .min(((c.duration / dt) - 1e-9).ceil().max(1.0) as u64);
     let wall_limit = match (options.max_wall_seconds, c.max_wall_seconds) {
         (Some(a), Some(b)) => Some(a.min(b)),
         (a, b) => a.or(b),
@@ -155,7 +213,12 @@ pub fn step_loop(
         let last = n == n_steps;
         let record = last || n % record_every == 0;
         let check = record || n % check_every == 0;
-        let mode = StepMode { save: check, energy: check, track: check };
+        let mode = StepMode {
+            save: check,
+            energy: check,
+            track: check,
+            drift: !check,
+        };
         stepper.forces_and_kick(&mut built.model, n == 0, mode);
         let time = n as f64 * dt;
         if check {
@@ -167,10 +230,20 @@ pub fn step_loop(
             // Mechanical energy plus what friction took must not exceed what was put in
             // (initial motion and overlaps) beyond a share of the energy in play.
             let gained = ek + elastic + dissipated - work - budget0;
-            in_play = in_play.max(ek + elastic + dissipated + work.abs()).max(budget0);
-            if !(ek.is_finite() && elastic.is_finite()) || gained > DIVERGENCE_SHARE * in_play + 1e-9 * e_scale {
+            in_play = in_play
+                .max(ek + elastic + dissipated + work.abs())
+                .max(budget0);
+            if !(ek.is_finite() && elastic.is_finite())
+                || gained > DIVERGENCE_SHARE * in_play + 1e-9 * e_scale
+            {
                 let reason = divergence_reason(&built, n, time, ek, gained, in_play);
-                end = Some(RunEnd { outcome: Outcome::Diverged, stop_reason: reason, steps: n });
+                end = Some(RunEnd {
+                    outcome: Outcome::Diverged,
+                    stop_reason: reason,
+                    steps: n,
+                    failed: true,
+                    max_displacement: max_disp,
+                });
             }
             peak = peak.max(if ek.is_finite() { ek } else { 0.0 });
             last_kinetic = if ek.is_finite() { ek } else { last_kinetic };
@@ -201,10 +274,40 @@ pub fn step_loop(
                 };
                 observer.on_energy(trial, &rec);
                 energy.push(rec);
-                if n >= c.stop.min_steps && !last {
+                if let Some(ts) = &stage.fos {
+                    max_disp = max_displacement(&built.model, &ts.reference);
+                    if max_disp > ts.failure_displacement {
+                        end = Some(RunEnd {
+                            outcome: if count > 0 { Outcome::Sliding } else { Outcome::Unconverged },
+                            stop_reason: format!(
+                                "failed: a block moved {max_disp:.4e} m > failure_displacement {} m at step {n}",
+                                ts.failure_displacement
+                            ),
+                            steps: n,
+                            failed: true,
+                            max_displacement: max_disp,
+                        });
+                    } else if n >= c.stop.min_steps
+                        && count == 0
+                        && rec.kinetic_nonsliding <= c.stop.tolerance * peak
+                    {
+                        end = Some(RunEnd {
+                            outcome: Outcome::Stable,
+                            stop_reason: format!(
+                                "stable: E'k fell below {:e} x peak with no block flagged, largest displacement {max_disp:.3e} m, at step {n}",
+                                c.stop.tolerance
+                            ),
+                            steps: n,
+                            failed: false,
+                            max_displacement: max_disp,
+                        });
+                    }
+                } else if n >= c.stop.min_steps && !last {
                     let met = match c.stop.mode {
                         StopMode::None => false,
-                        StopMode::NonslidingEnergy => rec.kinetic_nonsliding <= c.stop.tolerance * peak,
+                        StopMode::NonslidingEnergy => {
+                            rec.kinetic_nonsliding <= c.stop.tolerance * peak
+                        }
                         StopMode::RelativeChange => match prev_record_ek {
                             Some(p) if ek == 0.0 => p == 0.0,
                             Some(p) => ((ek - p) / ek).abs() < c.stop.epsilon,
@@ -212,7 +315,11 @@ pub fn step_loop(
                         },
                     };
                     if met {
-                        let outcome = if count > 0 { Outcome::Sliding } else { Outcome::Stable };
+                        let outcome = if count > 0 {
+                            Outcome::Sliding
+                        } else {
+                            Outcome::Stable
+                        };
                         let what = match c.stop.mode {
                             StopMode::NonslidingEnergy => format!(
                                 "E'k = {:.3e} J fell below {:e} x the peak kinetic energy {:.3e} J at step {n}",
@@ -228,21 +335,45 @@ pub fn step_loop(
                         } else {
                             what
                         };
-                        end = Some(RunEnd { outcome, stop_reason: reason, steps: n });
+                        end = Some(RunEnd {
+                            outcome,
+                            stop_reason: reason,
+                            steps: n,
+                            failed: false,
+                            max_displacement: 0.0,
+                        });
                     }
                 }
                 prev_record_ek = Some(ek);
             }
         }
         if end.is_none() && last {
-            let reason = if n_steps == c.max_steps && (n_steps as f64) * dt < c.duration * (1.0 - 1e-12) {
-                format!("max_steps = {} reached at t = {:.6} s", c.max_steps, time)
-            } else if c.stop.mode == StopMode::None {
-                format!("duration {} s reached (stop mode none)", c.duration)
-            } else {
-                format!("duration {} s reached before the stop criterion was met", c.duration)
-            };
-            end = Some(RunEnd { outcome: Outcome::Unconverged, stop_reason: reason, steps: n });
+            let reason =
+                if n_steps == c.max_steps && (n_steps as f64) * dt < c.duration * (1.0 - 1e-12) {
+                    format!("max_steps = {} reached at t = {:.6} s", c.max_steps, time)
+                } else if c.stop.mode == StopMode::None {
+                    format!("duration {} s reached (stop mode none)", c.duration)
+                } else {
+                    format!(
+                        "duration {} s reached before the stop criterion was met",
+                        c.duration
+                    )
+                };
+            let failed = stage.fos.is_some();
+            if let Some(ts) = &stage.fos {
+                max_disp = max_displacement(&built.model, &ts.reference);
+            }
+            end = Some(RunEnd {
+                outcome: Outcome::Unconverged,
+                stop_reason: if failed {
+                    format!("failed: did not settle; {reason}")
+                } else {
+                    reason
+                },
+                steps: n,
+                failed,
+                max_displacement: max_disp,
+            });
         }
         if let Some(e) = end {
             stepper.synchronise(&mut built.model);
@@ -251,27 +382,61 @@ pub fn step_loop(
                 let b = &built.model.blocks;
                 let ek: f64 = b.kinetic.iter().sum();
                 if ek.is_finite() {
-                    let rec = EnergyRecord { step: n, time, kinetic: ek, kinetic_nonsliding: ek, sliding_blocks: 0 };
+                    let rec = EnergyRecord {
+                        step: n,
+                        time,
+                        kinetic: ek,
+                        kinetic_nonsliding: ek,
+                        sliding_blocks: 0,
+                    };
                     observer.on_energy(trial, &rec);
                     energy.push(rec);
                 }
             }
-            return Ok(Run { built, dt, energy, first_sliding, end: e, peak_kinetic: peak });
+            return Ok(Run {
+                built,
+                dt,
+                energy,
+                first_sliding,
+                end: e,
+                peak_kinetic: peak,
+            });
         }
-        stepper.drift(&mut built.model);
+        if check {
+            stepper.drift(&mut built.model);
+        }
         n += 1;
-        let progress = Progress { step: n, time: n as f64 * dt, kinetic: last_kinetic, trial };
+        let progress = Progress {
+            step: n,
+            time: n as f64 * dt,
+            kinetic: last_kinetic,
+            trial,
+            bracket: None,
+        };
         if observer.on_step(&progress) == Control::Cancel {
             return Err(RunError::Cancelled { step: n });
         }
         if let Some(limit) = wall_limit {
             if n % check_every == 0 && t_start.elapsed().as_secs_f64() > limit {
-                return Err(RunError::WallTimeExceeded { limit_seconds: limit, step: n });
+                return Err(RunError::WallTimeExceeded {
+                    limit_seconds: limit,
+                    step: n,
+                });
             }
         }
     }
 }
 
+/// Largest distance of a free block from its reference position, m.
+fn max_displacement(m: &Model, reference: &[[f64; 3]]) -> f64 {
+    let b = &m.blocks;
+    (0..b.n_free)
+        .map(|i| {
+            let d = v3::sub(b.pos[i], reference[i]);
+            v3::dot(d, d).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
 
 fn initial_kinetic(m: &Model) -> f64 {
     let b = &m.blocks;
@@ -288,18 +453,29 @@ fn initial_kinetic(m: &Model) -> f64 {
 /// Work done by gravity since the start, Σ m·g·(x − x0), J.
 fn gravity_work(m: &Model) -> f64 {
     let b = &m.blocks;
-    (0..b.n_free).map(|i| b.mass[i] * v3::dot(m.gravity, v3::sub(b.pos[i], b.pos0[i]))).sum()
+    (0..b.n_free)
+        .map(|i| b.mass[i] * v3::dot(m.gravity, v3::sub(b.pos[i], b.pos0[i])))
+        .sum()
 }
 
 /// An energy scale for "nothing should move" tolerances: Σ m·(|g|·L + |v0|²), J.
 fn energy_scale(m: &Model, length: f64) -> f64 {
     let b = &m.blocks;
     let g = v3::dot(m.gravity, m.gravity).sqrt();
-    let s: f64 = (0..b.n_free).map(|i| b.mass[i] * (g * length + v3::dot(b.vel[i], b.vel[i]))).sum();
+    let s: f64 = (0..b.n_free)
+        .map(|i| b.mass[i] * (g * length + v3::dot(b.vel[i], b.vel[i])))
+        .sum();
     s.max(1e-300)
 }
 
-fn divergence_reason(built: &Built, n: u64, time: f64, ek: f64, gained: f64, in_play: f64) -> String {
+fn divergence_reason(
+    built: &Built,
+    n: u64,
+    time: f64,
+    ek: f64,
+    gained: f64,
+    in_play: f64,
+) -> String {
     let b = &built.model.blocks;
     let mut worst = 0usize;
     let mut worst_e = f64::NEG_INFINITY;
@@ -431,7 +607,7 @@ pub fn result_document(
         omega_max: bound.omega_max,
         peak_kinetic: run.peak_kinetic,
         setup_seconds,
-        generated: None,
+        generated: built.generated.clone(),
     };
     ResultDoc {
         label: scene.label.clone(),

@@ -10,6 +10,7 @@
 mod damping;
 mod integrate;
 mod kernel;
+mod lanes;
 mod model;
 mod par;
 mod plan;
@@ -19,7 +20,7 @@ mod timestep;
 pub(crate) mod v3;
 
 pub use integrate::free_rotor;
-pub use model::{BlockState, Contacts, LumpedPoints, Model};
+pub use model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 pub use plan::StepPlan;
 pub use setup::{build_from_blocks, build_model, Built};
 pub use stepper::{StepMode, Stepper};

@@ -16,12 +16,23 @@ pub struct StepPlan {
     /// Sliding flags are needed (always true unless the plan is forced for benchmarks);
     /// even then they are evaluated on record steps only.
     pub sliding_flags: bool,
+    /// Peak cohesion and tensile strength are lost when an LP slips (the contract's rule);
+    /// false keeps cohesion through slip (perfectly plastic Mohr–Coulomb, the limit-
+    /// equilibrium assumption, used by factor-of-safety trials); opening always loses both.
+    pub softening: bool,
 }
 
 impl StepPlan {
     /// Every term on: used by `slopedem bench grid --full-plan` to measure what the plan saves.
     pub fn full() -> Self {
-        StepPlan { rotation: true, cohesion: true, contact_damping: true, mass_damping: true, sliding_flags: true }
+        StepPlan {
+            rotation: true,
+            cohesion: true,
+            contact_damping: true,
+            mass_damping: true,
+            sliding_flags: true,
+            softening: true,
+        }
     }
 
     /// Human-readable list of what this plan leaves out (`diagnostics.left_out`).
@@ -29,7 +40,8 @@ impl StepPlan {
         let mut v = vec![
             "fixed blocks are not integrated".to_string(),
             "contacts between two fixed blocks are not built".to_string(),
-            "energy, divergence checks and sliding flags run on record/check steps only".to_string(),
+            "energy, divergence checks and sliding flags run on record/check steps only"
+                .to_string(),
         ];
         if !self.rotation {
             v.push("rotation (control.rotation is false)".into());
