@@ -593,7 +593,7 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         let run = pool.install(|| -> anyhow::Result<_> {
             let p = dynamic::prepare(&scene)?;
             let dt = p.dt;
-            Ok((dynamic::step_loop(&scene, p.built, dt, &RunOptions::default(), &mut NoObserver, 0, t0)?, dt))
+            Ok((dynamic::step_loop(&scene, p.built, dt, &RunOptions::default(), &mut NoObserver, &dynamic::Stage { trial: 0, fos: None }, t0)?, dt))
         })?;
         let wall = t0.elapsed().as_secs_f64();
         let (run, dt) = run;
@@ -625,7 +625,9 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
                 r[6] * nb[0] + r[7] * nb[1] + r[8] * nb[2],
             ];
             let f = c.force[ci];
-            let a: f64 = (c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize).map(|i| m.lps.area[i]).sum();
+            // Contact area from the LP springs: Σ kn·Ai / kn (padding LPs carry kn = 0).
+            let kn_joint = run.built.joint_laws[c.joint[ci] as usize].kn;
+            let a: f64 = (c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize).map(|i| m.lps.kn[i]).sum::<f64>() / kn_joint;
             let sigma = (f[0] * n[0] + f[1] * n[1] + f[2] * n[2]) / a;
             let exact = (STACK_N - k) as f64 * rho * g * l;
             let e = ((sigma - exact) / exact).abs();

@@ -112,7 +112,7 @@ pub fn trace(scene: &Scene, steps: u64, mut each: impl FnMut(u64, &Built) + Send
         let dt = p.dt;
         let mut built = p.built;
         let stepper = Stepper::new(&built.model, built.plan, dt);
-        let mode = StepMode { save: true, energy: true, track: false };
+        let mode = StepMode { save: true, energy: true, track: false, drift: false };
         for n in 0..=steps {
             stepper.forces_and_kick(&mut built.model, n == 0, mode);
             each(n, &built);
@@ -333,7 +333,9 @@ pub fn linear_frequencies(built: &Built) -> Vec<f64> {
                 }
                 j
             };
-            let sides = [(ia, jac(ia, &m.lps.ra[l]), 1.0), (ib, jac(ib, &m.lps.rb[l]), -1.0)];
+            let ra = [m.lps.ra[0][l], m.lps.ra[1][l], m.lps.ra[2][l]];
+            let rb = [m.lps.rb[0][l], m.lps.rb[1][l], m.lps.rb[2][l]];
+            let sides = [(ia, jac(ia, &ra), 1.0), (ib, jac(ib, &rb), -1.0)];
             let kd = DMatrix::from_iterator(3, 3, kl.iter().cloned());
             for (s1, j1, g1) in &sides {
                 if *s1 >= nf {

@@ -520,7 +520,7 @@ pub fn energy_grid(cfg: &StabilityConfig) -> anyhow::Result<Vec<EnergyReport>> {
         let t0 = Instant::now();
         for step in 0..=steps {
             let check = step % every == 0 || step == steps;
-            stepper.forces_and_kick(&mut built.model, step == 0, StepMode { save: check, energy: check, track: check });
+            stepper.forces_and_kick(&mut built.model, step == 0, StepMode { save: check, energy: check, track: check, drift: false });
             if check {
                 let m = &built.model;
                 let b = &m.blocks;
