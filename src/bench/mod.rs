@@ -1,7 +1,10 @@
 //! `slopedem bench ...` subcommands: machine-readable JSON lines, with the core count.
 
+pub mod accuracy;
 pub mod grid;
+pub mod harness;
 pub mod slope;
+pub mod stability;
 
 /// `slopedem bench` arguments.
 #[derive(Debug, Clone, clap::Args)]
@@ -17,6 +20,11 @@ pub enum BenchCommand {
     Grid(GridArgs),
     /// Generation and set-up of a jointed slope of about N blocks (issue 6).
     Slope(SlopeArgs),
+    /// Error against run time on scenes with exact answers (issue 4): writes
+    /// docs/accuracy.md and docs/accuracy.svg.
+    Accuracy(AccuracyArgs),
+    /// Stiff and extreme scenes, measured stability limit (issue 4): writes docs/stability.md.
+    Stability(StabilityArgs),
 }
 
 /// `slopedem bench slope` arguments.
@@ -31,6 +39,28 @@ pub struct SlopeArgs {
     /// Also time the kinematic and limit-equilibrium check (it generates the slope again).
     #[arg(long)]
     pub kinematics: bool,
+}
+
+/// `slopedem bench accuracy` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct AccuracyArgs {
+    /// Directory for accuracy.md and accuracy.svg.
+    #[arg(long, default_value = "docs")]
+    pub out_dir: std::path::PathBuf,
+    /// The reduced sweep of the test suite (three time steps, lp_refine 0..2, short runs).
+    #[arg(long)]
+    pub quick: bool,
+}
+
+/// `slopedem bench stability` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct StabilityArgs {
+    /// Directory for stability.md.
+    #[arg(long, default_value = "docs")]
+    pub out_dir: std::path::PathBuf,
+    /// A reduced run (few steps, no bisection).
+    #[arg(long)]
+    pub quick: bool,
 }
 
 /// `slopedem bench grid` arguments.
@@ -61,6 +91,8 @@ pub fn main(args: BenchArgs) -> anyhow::Result<()> {
     match &args.which {
         BenchCommand::Grid(g) => grid::bench_grid(g),
         BenchCommand::Slope(s) => slope::bench_slope(s),
+        BenchCommand::Accuracy(a) => accuracy::bench_accuracy(a),
+        BenchCommand::Stability(a) => stability::bench_stability(a),
     }
 }
 
