@@ -39,6 +39,10 @@ pub struct RunEnd {
     pub max_displacement: f64,
 }
 
+/// Share of `failure_displacement` a flagged block may creep over the confirmation window of
+/// a strength-reduction trial and still count as at rest.
+pub const HOLD_CREEP: f64 = 1e-3;
+
 /// Which run this is: a dynamic run, or one stage of a factor-of-safety search.
 #[derive(Debug, Clone, Default)]
 pub struct Stage {
@@ -48,9 +52,11 @@ pub struct Stage {
     pub fos: Option<TrialStop>,
 }
 
-/// The stop rule of a strength-reduction trial: stable when E'k falls below the stop
-/// tolerance with no block flagged and no block moved more than `failure_displacement` from
-/// `reference`; failed as soon as one has.
+/// The stop rule of a strength-reduction trial: stable when the kinetic energy falls below
+/// the stop tolerance × its peak with no block moved more than `failure_displacement` from
+/// `reference` (blocks flagged at their strength limit must also stay put, moving less than
+/// [`HOLD_CREEP`] × the threshold over a window as long as the trial so far); failed as soon
+/// as a block moved beyond the threshold.
 #[derive(Debug, Clone)]
 pub struct TrialStop {
     /// Failure threshold, m.
@@ -206,6 +212,8 @@ pub fn step_loop(
     let mut peak = 0.0f64;
     let mut in_play = 0.0f64;
     let mut prev_record_ek: Option<f64> = None;
+    // Trials: (step, largest displacement) where the blocks came to rest while flagged.
+    let mut hold: Option<(u64, f64)> = None;
     let mut last_kinetic = ek0;
     let mut end: Option<RunEnd> = None;
     let mut n = 0u64;
@@ -287,20 +295,36 @@ pub fn step_loop(
                             failed: true,
                             max_displacement: max_disp,
                         });
-                    } else if n >= c.stop.min_steps
-                        && count == 0
-                        && rec.kinetic_nonsliding <= c.stop.tolerance * peak
-                    {
-                        end = Some(RunEnd {
-                            outcome: Outcome::Stable,
-                            stop_reason: format!(
-                                "stable: E'k fell below {:e} x peak with no block flagged, largest displacement {max_disp:.3e} m, at step {n}",
-                                c.stop.tolerance
-                            ),
-                            steps: n,
-                            failed: false,
-                            max_displacement: max_disp,
-                        });
+                    } else if n >= c.stop.min_steps && ek <= c.stop.tolerance * peak {
+                        // At rest. A block can rest with one face at its strength limit (a
+                        // wedge whose other plane carries the rest): flagged, yet stable. Such
+                        // a block must stay put over a window as long as the trial so far.
+                        let settled = if count == 0 {
+                            Some(String::from("with no block flagged"))
+                        } else {
+                            let (n0, d0) = *hold.get_or_insert((n, max_disp));
+                            let creep = max_disp - d0;
+                            (n >= 2 * n0 && creep <= HOLD_CREEP * ts.failure_displacement).then(|| {
+                                format!(
+                                    "with {count} block(s) at their strength limit that moved {creep:.2e} m over the last {} steps",
+                                    n - n0
+                                )
+                            })
+                        };
+                        if let Some(how) = settled {
+                            end = Some(RunEnd {
+                                outcome: Outcome::Stable,
+                                stop_reason: format!(
+                                    "stable: Ek fell below {:e} x peak {how}, largest displacement {max_disp:.3e} m, at step {n}",
+                                    c.stop.tolerance
+                                ),
+                                steps: n,
+                                failed: false,
+                                max_displacement: max_disp,
+                            });
+                        }
+                    } else {
+                        hold = None;
                     }
                 } else if n >= c.stop.min_steps && !last {
                     let met = match c.stop.mode {

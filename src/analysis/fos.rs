@@ -3,9 +3,10 @@
 //! 1. Equilibrium at full strength: the scene is run with the non-sliding-energy stop
 //!    (seed eq. 24) until E'k → 0.
 //! 2. Trials: from that equilibrium state, every joint's cohesion, tensile strength and tan φ
-//!    are divided by a trial factor F and the run goes on until it is stable (E'k below the
-//!    stop tolerance, no block flagged, no block moved more than `failure_displacement`) or
-//!    has failed (a block moved beyond it, or it did not settle within the step budget).
+//!    are divided by a trial factor F and the run goes on until it is stable (Ek below the
+//!    stop tolerance × its peak, no block moved more than `failure_displacement`, and blocks
+//!    flagged at their strength limit staying put over a confirmation window) or has failed
+//!    (a block moved beyond it, or it did not settle within the step budget).
 //! 3. The factor is bracketed between `min` and `max` and the bracket narrowed until it is
 //!    narrower than `tolerance`; each round evaluates as many interior factors as the pool has
 //!    threads, in parallel (each trial is itself deterministic, so the search is too).
@@ -19,6 +20,7 @@
 use super::dynamic::{prepare, result_document, step_loop, Run, Stage, TrialStop};
 use super::{Control, Observer, Progress, RunError, RunOptions};
 use crate::result::{EnergyRecord, FosReport, FosTrial, ResultDoc};
+use crate::dynamics::StrengthLoss;
 use crate::scene::{Scene, StopMode};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -77,7 +79,8 @@ pub fn run_fos(
         ));
     }
     sc.control.stop.mode = StopMode::NonslidingEnergy;
-    let p = prepare(&sc)?;
+    let mut p = prepare(&sc)?;
+    p.built.plan.strength_loss = StrengthLoss::Never;
     let (bound, dt, setup_seconds) = (p.bound, p.dt, p.setup_seconds);
     warnings.extend(p.warnings);
 
@@ -91,7 +94,7 @@ pub fn run_fos(
         ));
     }
     let mut base = eq.built;
-    base.plan.softening = false;
+    base.plan.strength_loss = StrengthLoss::Open;
     let tan_phi0 = base.model.contacts.tan_phi.clone();
     let cohesion0 = base.model.lps.cohesion.clone();
     let tension0 = base.model.lps.tension.clone();

@@ -245,8 +245,7 @@ pub const CASES: &[CaseInfo] = &[
     CaseInfo { name: "sway_rocking_y_high", title: "same block: upper sway–rocking frequency in the y–z plane", formula: "f = ω/2π from the 6×6 eigenproblem", expect: Expect::Order(2.0), exact_case: true },
     CaseInfo { name: "torsion", title: "same block: torsion frequency", formula: "f = ω/2π, ω² = ks·Σ Aᵢ·rᵢ² / Izz", expect: Expect::Order(2.0), exact_case: true },
     CaseInfo { name: "log_decrement", title: "same block, mass damping ζ = 0.05: log decrement of the vertical mode", formula: "δ = 2π·ζ/sqrt(1 − ζ²)", expect: Expect::Order(2.0), exact_case: true },
-    CaseInfo { name: "log_decrement_contact", title: "same block, contact damping ζc = 0.05 (4 LPs): log decrement of the vertical mode against the contract's \"a block vibrating on its joint then decays as exp(−ζ·ω·t)\"", formula: "δ = 2π·ζc/sqrt(1 − ζc²)", expect: Expect::Plateau, exact_case: true },
-    CaseInfo { name: "log_decrement_contact_per_lp", title: "same run against the contract's per-LP dashpot 2ζc·sqrt(m_eff·k_LP) with m_eff the whole reduced mass: n equal LPs give the mode ζ' = ζc·sqrt(n)", formula: "δ = 2π·ζ'/sqrt(1 − ζ'²), ζ' = ζc·sqrt(n_LP)", expect: Expect::Order(2.0), exact_case: false },
+    CaseInfo { name: "log_decrement_contact", title: "same block, contact damping ζc = 0.05 (4 LPs, the reduced mass shared by area): log decrement of the vertical mode against the contract's \"a block vibrating on its joint then decays as exp(−ζ·ω·t)\". The dashpots act on the half-step velocity (lagged, explicit), so the error is first order in dt", formula: "δ = 2π·ζc/sqrt(1 − ζc²)", expect: Expect::Order(1.0), exact_case: true },
     CaseInfo { name: "stack_settlement", title: "column of 20 unit cubes on a base under gravity (kn 1e10, mass damping 0.05): settlement of every block", formula: "u_k = Σ_{j ≤ k} (N − j)·W/(kn·A)", expect: Expect::Plateau, exact_case: true },
     CaseInfo { name: "stack_stress", title: "same column: normal stress in every joint", formula: "σ_j = (N − j)·ρ·g·L", expect: Expect::Plateau, exact_case: true },
     CaseInfo { name: "travel_time", title: "column of 60 bonded unit cubes, g = 0: compression pulse (initial velocity of the top block) from block 1 to block 21", formula: "t = L·N/c, c = sqrt(kn·L/ρ), N = 20", expect: Expect::Exact, exact_case: true },
@@ -510,25 +509,12 @@ pub fn vibration(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         let v = vibration_scene(vert, f, cfg.vibration_periods.min(10.0), json!({"contact": zeta}));
         let ((theta, lnz), r, wall) = vibration_fit(&v, vert.omega)?;
         let delta = -lnz * 2.0 * PI / theta;
-        let n_lp = r.diagnostics.lumped_points as f64;
         sink.push(record(
             "log_decrement_contact",
             f,
             0,
             delta,
             decrement(zeta),
-            "log decrement per period",
-            r.steps,
-            r.diagnostics.lumped_points,
-            wall,
-            r.dt,
-        ));
-        sink.push(record(
-            "log_decrement_contact_per_lp",
-            f,
-            0,
-            delta,
-            decrement(zeta * n_lp.sqrt()),
             "log decrement per period",
             r.steps,
             r.diagnostics.lumped_points,

@@ -25,6 +25,7 @@ use super::lanes::{F4, MF4};
 use super::lanes::{M4, P4};
 use super::model::{BlockState, Contacts, LumpedPoints, LANES};
 use super::par::SharedMut;
+use super::plan::StrengthLoss;
 use super::v3::*;
 use rayon::prelude::*;
 
@@ -60,7 +61,7 @@ struct Ctx<'a> {
     omega: &'a [[f64; 3]],
     chunks: &'a [usize],
     dt_shear: f64,
-    softening: bool,
+    loss: StrengthLoss,
 }
 
 /// Whether this CPU runs the AVX2 instantiation of the kernel. `SLOPEDEM_PORTABLE_KERNEL=1`
@@ -129,8 +130,12 @@ macro_rules! lane_group {
         let dz = s(g.dx0[2]).add(aaz).sub(abz);
         let delta = nx.mul(dx).add(ny.mul(dy)).add(nz.mul(dz));
         let fn_el = knl.mul(delta);
+        // With cohesion or tension kept, an LP opens (and loses them for good) only when the
+        // spring pulls harder than its tensile strength and the gap is beyond the round-off
+        // floor of the geometry: a face pair built coplanar has gaps of ~1e-16 m at set-up,
+        // which must not break a bond that is physically closed.
         let open: $M = if COH {
-            fn_el.lt(zero.sub(ten))
+            fn_el.lt(zero.sub(ten)).and(delta.lt(s(-g.gap_min)))
         } else {
             delta.lt(zero)
         };
@@ -182,13 +187,18 @@ macro_rules! lane_group {
         fsx = fsx.mul(sc);
         fsy = fsy.mul(sc);
         fsz = fsz.mul(sc);
-        let fn_eff = fn_el.mul(keep);
+        // A closed LP never pulls harder than its tensile strength (round-off gaps included).
+        let fn_eff = if COH { fn_el.max(zero.sub(ten)).mul(keep) } else { fn_el.mul(keep) };
         let (mut fx, mut fy, mut fz) = (
             nx.mul(fn_eff).add(fsx),
             ny.mul(fn_eff).add(fsy),
             nz.mul(fn_eff).add(fsz),
         );
-        let lost = if ctx.softening { slip.or(open) } else { open };
+        let lost = match ctx.loss {
+            StrengthLoss::SlipOrOpen => slip.or(open),
+            StrengthLoss::Open => open,
+            StrengthLoss::Never => zero.lt(zero),
+        };
         let ten_out = if COH {
             $V::select(lost, zero, ten)
         } else {
@@ -394,7 +404,7 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
     lp: &mut LumpedPoints,
     chunks: &[usize],
     dt_shear: f64,
-    softening: bool,
+    loss: StrengthLoss,
 ) {
     let [sx, sy, sz] = &mut lp.shear;
     let ctx = Ctx {
@@ -427,7 +437,7 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
         omega: &blocks.omega,
         chunks,
         dt_shear,
-        softening,
+        loss,
     };
     let avx2 = has_avx2();
     (0..chunks.len() - 1).into_par_iter().for_each(|k| {

@@ -83,6 +83,10 @@ impl M4 {
         M4(std::array::from_fn(|q| self.0[q] || o.0[q]))
     }
     #[inline(always)]
+    pub(crate) unsafe fn and(self, o: Self) -> Self {
+        M4(std::array::from_fn(|q| self.0[q] && o.0[q]))
+    }
+    #[inline(always)]
     pub(crate) unsafe fn and_not(self, o: Self) -> Self {
         M4(std::array::from_fn(|q| self.0[q] && !o.0[q]))
     }
@@ -184,6 +188,11 @@ mod avx {
         #[target_feature(enable = "avx2")]
         pub(crate) unsafe fn or(self, o: Self) -> Self {
             MF4(_mm256_or_pd(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub(crate) unsafe fn and(self, o: Self) -> Self {
+            MF4(_mm256_and_pd(self.0, o.0))
         }
         #[inline]
         #[target_feature(enable = "avx2")]

@@ -21,7 +21,7 @@ pub(crate) mod v3;
 
 pub use integrate::free_rotor;
 pub use model::{BlockState, Contacts, LumpedPoints, Model, LANES};
-pub use plan::StepPlan;
+pub use plan::{StepPlan, StrengthLoss};
 pub use setup::{build_from_blocks, build_model, Built};
 pub use stepper::{StepMode, Stepper};
 pub use timestep::{frequency_bound, TimeStepBound};

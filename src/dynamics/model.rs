@@ -119,9 +119,10 @@ pub struct LumpedPoints {
     pub cohesion: Vec<f64>,
     /// Remaining peak tensile force t·Ai, N; empty like `cohesion`.
     pub tension: Vec<f64>,
-    /// Normal dashpot 2ζc·sqrt(m_eff·kn·Ai), N·s/m (empty without contact damping).
+    /// Normal dashpot 2ζc·sqrt(m_eff·(Ai/A)·kn·Ai), N·s/m: the reduced mass shared by area over
+    /// the face (area A), so the face is damped at ζc; empty without contact damping.
     pub cn: Vec<f64>,
-    /// Shear dashpot 2ζc·sqrt(m_eff·ks·Ai), N·s/m (empty without contact damping).
+    /// Shear dashpot 2ζc·sqrt(m_eff·(Ai/A)·ks·Ai), N·s/m, shared like `cn`.
     pub cs: Vec<f64>,
     /// Shear force on b, world frame (x, y, z arrays), N, updated incrementally.
     pub shear: [Vec<f64>; 3],

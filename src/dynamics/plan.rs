@@ -16,10 +16,22 @@ pub struct StepPlan {
     /// Sliding flags are needed (always true unless the plan is forced for benchmarks);
     /// even then they are evaluated on record steps only.
     pub sliding_flags: bool,
-    /// Peak cohesion and tensile strength are lost when an LP slips (the contract's rule);
-    /// false keeps cohesion through slip (perfectly plastic Mohr–Coulomb, the limit-
-    /// equilibrium assumption, used by factor-of-safety trials); opening always loses both.
-    pub softening: bool,
+    /// When an LP loses its peak cohesion and tensile strength.
+    pub strength_loss: StrengthLoss,
+}
+
+/// When a lumped point loses its peak cohesion and tensile strength for good.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StrengthLoss {
+    /// When it slips or opens: the contract's peak-then-residual rule (dynamic analysis).
+    SlipOrOpen,
+    /// Only when it opens: perfectly plastic Mohr–Coulomb, the limit-equilibrium assumption
+    /// (factor-of-safety trials).
+    Open,
+    /// Never: forces are still capped by the strength, but the bond survives (the
+    /// equilibrium stage of a factor-of-safety search, whose settling transient from the
+    /// sudden application of gravity must not break bonds that the static state keeps).
+    Never,
 }
 
 impl StepPlan {
@@ -31,7 +43,7 @@ impl StepPlan {
             contact_damping: true,
             mass_damping: true,
             sliding_flags: true,
-            softening: true,
+            strength_loss: StrengthLoss::SlipOrOpen,
         }
     }
 

@@ -5,7 +5,7 @@
 
 use super::damping::DampingMatrices;
 use super::model::{BlockState, Contacts, LumpedPoints, Model, LANES};
-use super::plan::StepPlan;
+use super::plan::{StepPlan, StrengthLoss};
 use super::v3;
 use crate::contact::{find_contacts, lumped::lumped_points};
 use crate::geometry::ConvexPolyhedron;
@@ -260,8 +260,12 @@ pub fn build_from_blocks(
                 lps.tension.push(law.tensile_strength * g.area);
             }
             if zc > 0.0 {
-                lps.cn.push(2.0 * zc * (m_eff * kn).sqrt());
-                lps.cs.push(2.0 * zc * (m_eff * ks).sqrt());
+                // The reduced mass is shared among the face's LPs by area, so that the face
+                // as a whole is damped at ζc: Σ 2ζc·sqrt(m·Ai/A · kn·Ai) = 2ζc·sqrt(m·kn·A).
+                // With the whole mass at every LP a face of n LPs would damp √n times harder.
+                let m_lp = m_eff * g.area / f.area;
+                lps.cn.push(2.0 * zc * (m_lp * kn).sqrt());
+                lps.cs.push(2.0 * zc * (m_lp * ks).sqrt());
             }
             lps.n_real += 1;
             if f.gap < 0.0 {
@@ -349,7 +353,7 @@ pub fn build_from_blocks(
         contact_damping: zc > 0.0,
         mass_damping: scene.control.damping.mass > 0.0,
         sliding_flags: true,
-        softening: true,
+        strength_loss: StrengthLoss::SlipOrOpen,
     };
     let joint_laws = joint_laws
         .into_iter()

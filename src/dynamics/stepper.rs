@@ -60,7 +60,7 @@ impl Stepper {
                     &mut m.lps,
                     &self.contact_chunks,
                     dt_shear,
-                    p.softening,
+                    p.strength_loss,
                 )
             };
         }

@@ -268,7 +268,6 @@ fn planar_block_strength_reduction_factor_is_the_limit_equilibrium_factor() {
 }
 
 #[test]
-#[ignore = "solver: with tensile_strength 0, lumped points whose initial gap is round-off open at step 0 and lose their cohesion (factor 16% low); see the geom report"]
 fn planar_block_without_tensile_strength_keeps_its_cohesion() {
     // The same block with c = 100 kPa and no tensile strength: the base is in compression
     // everywhere, so the factor is still (cA + W cos ψ tan φ)/(W sin ψ).
@@ -314,7 +313,6 @@ fn wedge_strength_reduction_factor_is_hoek_bray_and_it_slides_along_the_intersec
 }
 
 #[test]
-#[ignore = "solver: with the default mass damping a stable trial keeps one face flagged at its limit and counts as failed (factor 4% low); see the geom report"]
 fn wedge_factor_with_the_default_damping_is_hoek_bray() {
     let (a, b, _, _) = hoek_bray();
     let le = (a + b) * tan(36.0);
