@@ -673,6 +673,137 @@ components:
             left_out: { type: array, items: { type: string } }
             warnings: { type: array, items: { type: string } }
         fos: { $ref: "#/components/schemas/FosReport" }
+        kinematics: { $ref: "#/components/schemas/Kinematics" }
+
+    Kinematics:
+      description: |
+        Kinematic and limit-equilibrium check of a slope-form scene (docs/slope-form.md):
+        Markland's tests of every joint orientation against every face orientation, and the
+        Hoek–Bray factor of safety (cohesion and friction, dry) of every removable planar block
+        and wedge of the generated slope, lowest first. Present for every scene in the slope
+        form, dynamic or fos; with `analysis: "fos"` a warning compares `summary.min_factor`
+        with the strength-reduction factor when they differ by more than 5%.
+      type: object
+      required: [faces, planes, planar, wedge, toppling, possible, blocks, summary]
+      properties:
+        faces:
+          type: array
+          description: The non-level segments of the ground profile, with dip and dip direction.
+          items: { type: object }
+        planes:
+          type: array
+          description: Every joint orientation of the slope form with its strength.
+          items: { type: object }
+        lateral_limits_deg: { type: object, description: "{planar: 20, toppling: 30}" }
+        planar: { type: array, items: { type: object }, description: "Markland planar test per face orientation and plane: daylights, steeper_than_friction, lateral_deg, within_lateral_limit, possible." }
+        wedge: { type: array, items: { type: object }, description: "Markland wedge test per face orientation and pair of planes: trend_deg, plunge_deg, daylights, steeper_than_friction, sliding_on, friction_only_factor, possible." }
+        toppling: { type: array, items: { type: object }, description: "Goodman–Bray toppling test per face orientation and plane: into_face_deg, dips_into_face, goodman_bray, steep_enough, possible." }
+        possible:
+          type: object
+          properties:
+            planar: { type: array }
+            wedge: { type: array }
+            toppling: { type: array }
+        blocks:
+          type: array
+          description: Removable bodies, lowest factor first (at most 100).
+          items:
+            type: object
+            required: [blocks, mode, factor]
+            properties:
+              blocks: { type: array, items: { type: string } }
+              mode: { enum: [planar, wedge, falling] }
+              factor: { type: number }
+              friction_only_factor: { type: [number, "null"] }
+              surfaces: { type: array, items: { type: object } }
+              volume: { type: number, description: "m³" }
+              weight: { type: number, description: N }
+              direction: { type: object, description: "trend_deg, plunge_deg of the sliding direction" }
+              driving_force: { type: number }
+              cohesive_force: { type: number }
+              frictional_force: { type: number }
+        summary:
+          type: [object, "null"]
+          description: Null when the slope could not be generated (see `error`).
+          properties:
+            free_blocks: { type: integer }
+            bodies: { type: integer }
+            removable: { type: integer }
+            planar: { type: integer }
+            wedge: { type: integer }
+            falling: { type: integer }
+            listed: { type: integer }
+            min_factor:
+              type: [object, "null"]
+              properties:
+                factor: { type: number }
+                blocks: { type: array, items: { type: string } }
+                mode: { type: string }
+        error: { type: string, description: Present only when the slope could not be generated. }
+
+    Slope:
+      description: |
+        The slope form (contract section 1, "Slope form"; docs/slope-form.md): instead of
+        `blocks`, a domain box cut by a ground profile and joint planes into convex blocks.
+        Faces of construction cuts are bonded with the `intact` joint; a face of a joint set is
+        a joint with probability `persistence` (seeded), else intact. Blocks touching the fixed
+        boundaries are fixed; slivers below `min_block_volume` or above `max_aspect_ratio` are
+        merged into a neighbour or dropped, with a warning. `diagnostics.generated` reports the
+        counts, volume range, worst aspect ratio, smallest edge and realised persistence.
+      type: object
+      additionalProperties: false
+      required: [domain, surface, material, intact]
+      properties:
+        domain:
+          type: object
+          additionalProperties: false
+          required: [min, max]
+          properties:
+            min: { $ref: "#/components/schemas/Vec3" }
+            max: { $ref: "#/components/schemas/Vec3" }
+        surface:
+          type: array
+          description: Ground profile (x, z) with increasing x, extruded along y; m.
+          minItems: 2
+          items: { type: array, items: { type: number }, minItems: 2, maxItems: 2 }
+        material: { type: string }
+        joint_sets:
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [dip_deg, dip_direction_deg, spacing, joint]
+            properties:
+              dip_deg: { type: number, minimum: 0, maximum: 90 }
+              dip_direction_deg: { type: number, description: "Degrees clockwise from north (+y)." }
+              spacing: { type: number, exclusiveMinimum: 0, description: m }
+              origin: { $ref: "#/components/schemas/Vec3" }
+              persistence: { type: number, minimum: 0, maximum: 1, default: 1 }
+              joint: { type: string }
+        planes:
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [dip_deg, dip_direction_deg, through, joint]
+            properties:
+              dip_deg: { type: number, minimum: 0, maximum: 90 }
+              dip_direction_deg: { type: number }
+              through: { $ref: "#/components/schemas/Vec3" }
+              joint: { type: string }
+        fixed:
+          type: object
+          additionalProperties: false
+          properties:
+            bottom: { type: boolean, description: "Fix blocks touching z = min." }
+            back: { type: boolean, description: "Fix blocks touching the x end under the highest ground." }
+            sides: { type: boolean, description: "Fix blocks touching y = min and y = max." }
+        intact: { type: string, description: Joint of the construction cuts and non-persistent faces. }
+        seed: { type: integer, minimum: 0, description: Seed of the persistence draws. }
+        min_block_volume: { type: number, exclusiveMinimum: 0, description: "Sliver threshold, m³ (default 1e-3 × (smallest spacing)³)." }
+        max_aspect_ratio: { type: number, minimum: 1, description: "Sliver threshold (default 100)." }
+        max_blocks: { type: integer, minimum: 1, description: "Reject a scene that would cut into more blocks (default 1,000,000)." }
+        x_azimuth_deg: { type: number, description: "Azimuth of the profile's x axis (default 90: x east)." }
 
     ResultDoc:
       description: The result document (contract section 2).
@@ -732,7 +863,7 @@ components:
               polyhedron: { type: object }
               velocity: { $ref: "#/components/schemas/Vec3" }
               angular_velocity: { $ref: "#/components/schemas/Vec3" }
-        slope: { type: object }
+        slope: { $ref: "#/components/schemas/Slope" }
         contacts: { type: object }
         control:
           type: object

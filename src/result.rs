@@ -208,6 +208,10 @@ pub struct ResultDoc {
     /// Factor of safety, for `analysis: "fos"`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fos: Option<FosReport>,
+    /// Kinematic (Markland) and limit-equilibrium (Hoek–Bray) check, for scenes in the slope
+    /// form; the fields are described in [`crate::analysis::kinematics`] and docs/slope-form.md.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kinematics: Option<serde_json::Value>,
 }
 
 impl ResultDoc {

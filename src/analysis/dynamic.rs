@@ -647,5 +647,6 @@ pub fn result_document(
         joints,
         diagnostics,
         fos: None,
+        kinematics: None,
     }
 }

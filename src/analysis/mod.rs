@@ -103,8 +103,85 @@ pub fn run(
     let pool = builder
         .build()
         .map_err(|e| RunError::ThreadPool(e.to_string()))?;
-    pool.install(|| match scene.control.analysis {
-        Analysis::Dynamic => dynamic::run_dynamic(scene, options, observer),
-        Analysis::Fos => fos::run_fos(scene, options, observer),
+    pool.install(|| {
+        let mut doc = match scene.control.analysis {
+            Analysis::Dynamic => dynamic::run_dynamic(scene, options, observer),
+            Analysis::Fos => fos::run_fos(scene, options, observer),
+        }?;
+        attach_kinematics(scene, &mut doc);
+        Ok(doc)
     })
+}
+
+/// Share by which the strength-reduction factor and the lowest limit-equilibrium factor may
+/// differ before the result warns (issue 7).
+pub const FOS_LE_DISAGREEMENT: f64 = 0.05;
+
+/// Adds the kinematic and limit-equilibrium check of a slope scene to its result, with a
+/// warning where the strength-reduction factor and the lowest limit-equilibrium factor
+/// disagree by more than [`FOS_LE_DISAGREEMENT`].
+fn attach_kinematics(scene: &Scene, doc: &mut ResultDoc) {
+    let Some(k) = kinematics::kinematics(scene) else {
+        return;
+    };
+    if let Some(e) = k.get("error").and_then(|e| e.as_str()) {
+        doc.diagnostics
+            .warnings
+            .push(format!("kinematics: no limit-equilibrium check ({e})"));
+    }
+    let le = &k["summary"]["min_factor"];
+    if let (Some(f), Some(le_f)) = (doc.fos.as_ref(), le["factor"].as_f64()) {
+        let gap = (f.factor - le_f).abs() / le_f.abs().max(1e-12);
+        if gap > FOS_LE_DISAGREEMENT {
+            let blocks: Vec<&str> = le["blocks"]
+                .as_array()
+                .map(|b| b.iter().filter_map(|x| x.as_str()).collect())
+                .unwrap_or_default();
+            doc.diagnostics.warnings.push(format!(
+                "fos: strength reduction gives {:.3} but limit equilibrium gives {le_f:.3} ({} of block(s) {}), {:.1}% apart: the strength-reduction factor covers the whole slope and progressive or multi-block mechanisms, limit equilibrium one removable body with its neighbours fixed",
+                f.factor,
+                le["mode"].as_str().unwrap_or("?"),
+                blocks.join(", "),
+                100.0 * gap
+            ));
+        }
+    }
+    doc.kinematics = Some(k);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::parse_scene;
+
+    /// examples/planar-slope.json (one 35/090 plane daylighting, φ 30, c 0) as `analysis`.
+    fn planar_slope(analysis: &str) -> Scene {
+        let mut v: serde_json::Value =
+            serde_json::from_str(include_str!("../../examples/planar-slope.json")).expect("json");
+        v["control"]["analysis"] = serde_json::json!(analysis);
+        v["control"]["duration"] = serde_json::json!(0.3);
+        v["control"]["fos"] = serde_json::json!({ "tolerance": 0.05, "min": 0.5, "max": 2.0 });
+        parse_scene(&v.to_string()).expect("scene")
+    }
+
+    #[test]
+    fn a_slope_result_carries_kinematics_and_warns_when_the_factors_disagree() {
+        let scene = planar_slope("fos");
+        let mut doc = run(&scene, &RunOptions::default(), &mut NoObserver).expect("run");
+        let k = doc.kinematics.clone().expect("kinematics");
+        let le = k["summary"]["min_factor"]["factor"].as_f64().expect("a removable block");
+        let f = doc.fos.as_ref().expect("fos").factor;
+        let compared = |d: &ResultDoc| d.diagnostics.warnings.iter().any(|w| w.contains("limit equilibrium gives"));
+        assert_eq!(compared(&doc), (f - le).abs() > FOS_LE_DISAGREEMENT * le);
+        // Move the factor 10% away: the warning names both numbers.
+        doc.diagnostics.warnings.clear();
+        doc.fos.as_mut().unwrap().factor = 1.1 * le;
+        attach_kinematics(&scene, &mut doc);
+        let w = doc.diagnostics.warnings.iter().find(|w| w.contains("limit equilibrium gives")).expect("warning");
+        assert!(w.contains(&format!("{:.3}", 1.1 * le)) && w.contains(&format!("{le:.3}")), "{w}");
+        // A dynamic run of the same slope carries the report too, with nothing to compare.
+        let dynamic = run(&planar_slope("dynamic"), &RunOptions::default(), &mut NoObserver).expect("run");
+        assert_eq!(dynamic.kinematics.as_ref(), Some(&k));
+        assert!(!compared(&dynamic));
+    }
 }

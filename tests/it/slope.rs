@@ -260,8 +260,11 @@ fn planar_block_strength_reduction_factor_is_the_limit_equilibrium_factor() {
     let f = report_fos("planar, c 30 kPa, phi 30", &r, le);
     assert!((f - le).abs() < 0.01 * le, "{f} vs {le}");
     assert_eq!(r.fos.as_ref().unwrap().mechanism.len(), 1);
-    // The kinematic report's limit equilibrium of the generated block is the same formula.
-    let k = kinematics(&parse_scene(&v.to_string()).unwrap()).unwrap();
+    // The result's kinematic report: the limit equilibrium of the generated block is the
+    // same formula, and the two factors agree, so no warning compares them.
+    let k = r.kinematics.as_ref().expect("kinematics beside fos in the result");
+    assert_eq!(*k, kinematics(&parse_scene(&v.to_string()).unwrap()).unwrap());
+    assert!(!r.diagnostics.warnings.iter().any(|w| w.contains("limit equilibrium gives")), "{:?}", r.diagnostics.warnings);
     let kf = k["summary"]["min_factor"]["factor"].as_f64().unwrap();
     assert!((kf - le).abs() < 1e-9 * le, "{kf} vs {le}");
     assert_eq!(k["summary"]["min_factor"]["mode"], "planar");
@@ -304,8 +307,8 @@ fn wedge_strength_reduction_factor_is_hoek_bray_and_it_slides_along_the_intersec
     );
     assert!(norm(w.displacement) > 0.005);
     assert!(off < 2.0, "{off} deg off the line of intersection");
-    // The kinematic report finds the same wedge with the same factor.
-    let k = kinematics(&parse_scene(&v.to_string()).unwrap()).unwrap();
+    // The result's kinematic report finds the same wedge with the same factor.
+    let k = r.kinematics.as_ref().expect("kinematics beside fos in the result");
     let blk = &k["blocks"][0];
     assert_eq!(blk["mode"], "wedge");
     assert_eq!(blk["blocks"][0], json!(w.id));
