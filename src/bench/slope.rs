@@ -15,8 +15,13 @@ const SPACING_FOR_10K: f64 = 1.45;
 /// face down to a toe bench at z = 10 from x = 40; three joint sets (35/090, 80/270, 75/010),
 /// all `spacing` apart; sides, back and bottom fixed.
 pub fn slope_scene(spacing: f64) -> Scene {
+    parse_scene(&slope_document(spacing).to_string()).expect("the benchmark slope is a valid scene")
+}
+
+/// The scene document of [`slope_scene`], as JSON (e.g. to submit it to the service).
+pub fn slope_document(spacing: f64) -> serde_json::Value {
     let j = |phi: f64| json!({ "kn": 1e10, "ks": 5e9, "friction_deg": phi });
-    let doc = json!({
+    json!({
         "version": 1,
         "label": format!("bench slope, joint spacing {spacing} m"),
         "gravity": [0.0, 0.0, -9.81],
@@ -36,8 +41,7 @@ pub fn slope_scene(spacing: f64) -> Scene {
         },
         "contacts": { "joint": "intact" },
         "control": { "duration": 1.0 }
-    });
-    parse_scene(&doc.to_string()).expect("the benchmark slope is a valid scene")
+    })
 }
 
 /// Runs the slope benchmark and prints its JSON line: `cores`, `threads`, `target_blocks`,

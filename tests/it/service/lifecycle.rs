@@ -323,3 +323,53 @@ async fn a_factor_of_safety_job_stores_every_trial_and_the_report() {
     }
     server.shutdown();
 }
+
+#[tokio::test]
+async fn slope_scenes_run_through_the_service_with_kinematics_and_fos() {
+    let db = TempDb::new();
+    let server = Server::start(config(&db.path));
+    let c = Client::new(&server);
+
+    // The wedge example (strength reduction): the stored result carries fos and kinematics,
+    // with the factor on the stable side of one, as in-process.
+    let wedge = include_str!("../../../examples/wedge-slope.json");
+    let submitted = c.post("/v1/jobs", &[], Some(wedge)).await;
+    assert_eq!(submitted.status, 202, "{}", submitted.text);
+    let id = submitted.json["id"].as_str().unwrap().to_string();
+    let job = c.wait_finished(&id, Duration::from_secs(120)).await;
+    assert_eq!(job["status"], "done", "{job}");
+    let result = c.get("/v1/jobs/{id}/result", &[&id], "").await;
+    assert_eq!(result.status, 200, "{}", result.text);
+    let doc: ResultDoc = serde_json::from_str(&result.text).expect("a result document");
+    let expected = in_process(wedge);
+    let (f, e) = (doc.fos.as_ref().expect("fos"), expected.fos.as_ref().unwrap());
+    assert_eq!(f.factor.to_bits(), e.factor.to_bits());
+    assert!(f.factor > 1.0);
+    assert_eq!(doc.kinematics, expected.kinematics);
+    let le = doc.kinematics.as_ref().expect("kinematics")["summary"]["min_factor"]["factor"]
+        .as_f64()
+        .unwrap();
+    assert!((f.factor - le).abs() < 0.01 * le, "{} vs {le}", f.factor);
+
+    // A 10,000-block slope: generated, set up and stepped by a worker; every block listed.
+    let mut big = slopedem::bench::slope::slope_document(1.45);
+    big["control"] = serde_json::json!({ "duration": 1.0, "max_steps": 50, "record_every": 10 });
+    let submitted = c.post("/v1/jobs", &[], Some(&big.to_string())).await;
+    assert_eq!(submitted.status, 202, "{}", submitted.text);
+    let id = submitted.json["id"].as_str().unwrap().to_string();
+    let job = c.wait_finished(&id, Duration::from_secs(300)).await;
+    assert_eq!(job["status"], "done", "{job}");
+    let result = c.get("/v1/jobs/{id}/result", &[&id], "").await;
+    let doc: ResultDoc = serde_json::from_str(&result.text).expect("a result document");
+    let generated = doc.diagnostics.generated.as_ref().expect("generated");
+    let n = generated["blocks"].as_u64().unwrap() as usize;
+    assert!(n >= 10_000, "{n} blocks");
+    assert_eq!(doc.steps, 50);
+    let blocks = c.get("/v1/jobs/{id}/blocks", &[&id], "").await;
+    assert_eq!(blocks.json["blocks"].as_array().unwrap().len(), n);
+    println!(
+        "10k slope via the service: {n} blocks, {} contacts, {} LPs, set-up {:.2} s, run {:.2} s",
+        doc.diagnostics.contacts, doc.diagnostics.lumped_points, doc.diagnostics.setup_seconds, doc.wall_seconds
+    );
+    server.shutdown();
+}
