@@ -102,6 +102,7 @@ pub fn build_from_blocks(
     let rule = scene.contacts.lp_rule;
     let refine = scene.contacts.lp_refine;
     drop(polys);
+    release_freed_memory();
 
     // Model order: free blocks first, each group in scene order.
     let mut order: Vec<usize> = (0..n).filter(|&i| !fixed[i]).collect();
@@ -548,4 +549,16 @@ fn middle_axis(m: [f64; 3]) -> u8 {
     let mut idx = [0usize, 1, 2];
     idx.sort_by(|&a, &b| m[a].total_cmp(&m[b]));
     idx[1] as u8
+}
+
+/// Hands the heap pages freed with the polyhedra (a million small allocations for a 100³
+/// grid, ~1 GB) back to the operating system before the model's large arrays are touched, so
+/// that the set-up's peak memory is the contact faces plus the model, not plus that garbage.
+/// glibc keeps freed small chunks resident otherwise; other allocators need nothing.
+fn release_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free pages of the allocator's own heap.
+    unsafe {
+        libc::malloc_trim(0);
+    }
 }
