@@ -1,7 +1,7 @@
 //! Factor of safety by strength reduction (`control.analysis: "fos"`).
 //!
-//! 1. Equilibrium at full strength: the scene is run with the non-sliding-energy stop
-//!    (seed eq. 24) until E'k → 0.
+//! 1. Equilibrium at full strength: the scene is run until it is at rest by the trials' rule
+//!    below (F = 1), with every bond kept through the settling transient.
 //! 2. Trials: from that equilibrium state, every joint's cohesion, tensile strength and tan φ
 //!    are divided by a trial factor F and the run goes on until it is stable (Ek below the
 //!    stop tolerance × its peak, no block moved more than `failure_displacement`, and blocks
@@ -84,8 +84,18 @@ pub fn run_fos(
     let (bound, dt, setup_seconds) = (p.bound, p.dt, p.setup_seconds);
     warnings.extend(p.warnings);
 
-    // 1. Equilibrium at full strength.
-    let eq = step_loop(&sc, p.built, dt, options, observer, &Stage::default(), t0)?;
+    // 1. Equilibrium at full strength, judged like a trial at F = 1 (the kinetic energy of
+    // every block, flagged or not, must die out): with E'k alone a scene whose only free block
+    // is flagged while it settles would count as at rest at once.
+    let start: Vec<[f64; 3]> = p.built.model.blocks.pos[..p.built.model.blocks.n_free].to_vec();
+    let settle = Stage {
+        trial: 0,
+        fos: Some(TrialStop {
+            failure_displacement: spec.failure_displacement,
+            reference: start,
+        }),
+    };
+    let eq = step_loop(&sc, p.built, dt, options, observer, &settle, t0)?;
     if eq.end.outcome != crate::result::Outcome::Stable {
         warnings.push(format!(
             "fos: at full strength the scene did not come to rest ({}: {}); trials start from that state",

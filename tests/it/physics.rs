@@ -587,6 +587,16 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
                 fos.factor
             );
         }
+        // Markland's tests: which joint orientations can slide or topple against the faces.
+        if let Some(p) = expect.get("kinematics_possible").and_then(Value::as_object) {
+            let k = r
+                .kinematics
+                .as_ref()
+                .unwrap_or_else(|| panic!("{name}: the result has no kinematics"));
+            for (mode, want) in p {
+                assert_eq!(&k["possible"][mode], want, "{name}: kinematics.possible.{mode}");
+            }
+        }
         // Failure mechanism: the block's displacement points along trend/plunge.
         if let Some(m) = expect.get("mechanism") {
             let d = block(&r, m["block"].as_str().unwrap()).displacement;
@@ -604,5 +614,5 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
             );
         }
     }
-    assert!(n >= 4, "found {n} examples");
+    assert!(n >= 8, "found {n} examples");
 }

@@ -305,7 +305,16 @@ fn wedge_strength_reduction_factor_is_hoek_bray_and_it_slides_along_the_intersec
         "mechanism {}: displacement {:?}, {off:.3} deg off the line {trend:.2}/{plunge:.2}",
         w.id, w.displacement
     );
-    assert!(norm(w.displacement) > 0.005);
+    // The failed trial just above the factor can be arbitrarily close to it, so the wedge may
+    // creep rather than run; its motion must still stand clear of every stable trial's elastic
+    // movement before its direction means anything.
+    let elastic = fos
+        .trials
+        .iter()
+        .filter(|t| t.verdict == "stable")
+        .map(|t| t.max_displacement)
+        .fold(0.0f64, f64::max);
+    assert!(norm(w.displacement) > 10.0 * elastic, "{} vs stable {elastic}", norm(w.displacement));
     assert!(off < 2.0, "{off} deg off the line of intersection");
     // The result's kinematic report finds the same wedge with the same factor.
     let k = r.kinematics.as_ref().expect("kinematics beside fos in the result");
