@@ -25,6 +25,9 @@ pub enum BenchCommand {
     Accuracy(AccuracyArgs),
     /// Stiff and extreme scenes, measured stability limit (issue 4): writes docs/stability.md.
     Stability(StabilityArgs),
+    /// Requests per second of the service's routes and the energy store's write/read time
+    /// (issue 3).
+    Http(crate::service::bench_http::BenchHttpArgs),
 }
 
 /// `slopedem bench slope` arguments.
@@ -93,6 +96,7 @@ pub fn main(args: BenchArgs) -> anyhow::Result<()> {
         BenchCommand::Slope(s) => slope::bench_slope(s),
         BenchCommand::Accuracy(a) => accuracy::bench_accuracy(a),
         BenchCommand::Stability(a) => stability::bench_stability(a),
+        BenchCommand::Http(h) => crate::service::bench_http::bench_http(h.clone()),
     }
 }
 
