@@ -646,7 +646,11 @@ components:
               steps: { type: integer, minimum: 0 }
               max_displacement: { type: number }
               wall_seconds: { type: number }
-        mechanism: { type: array, items: { type: string } }
+        mechanism: { type: array, items: { type: string }, description: "Blocks flagged or moved beyond failure_displacement in the shown trial." }
+        shown_trial:
+          type: integer
+          minimum: 1
+          description: "The trial (as ?trial=N) that the result's energy, blocks and mechanism describe: the failed trial nearest above the factor in which a block moved beyond failure_displacement, else the failed trial just above the factor, else the most reduced stable one."
 
     ResultSummary:
       description: The result document without `energy` and `blocks`.

@@ -173,8 +173,15 @@ pub struct FosReport {
     pub bracket: [f64; 2],
     /// Every trial in order.
     pub trials: Vec<FosTrial>,
-    /// Blocks that fail just above the factor.
+    /// Blocks flagged or moved beyond `failure_displacement` in the trial the result's
+    /// `energy` and `blocks` describe (the mechanism).
     pub mechanism: Vec<String>,
+    /// The trial (1-based, as `?trial=N` of the energy route) that `energy`, `blocks` and
+    /// `mechanism` describe: the failed trial nearest above the factor in which a block moved
+    /// beyond the threshold, else the failed trial just above the factor, else (no trial
+    /// failed) the most reduced stable one.
+    #[serde(default)]
+    pub shown_trial: u32,
 }
 
 /// The result document.

@@ -57,6 +57,7 @@ impl Recorded {
 }
 
 struct TrialResult {
+    index: u32,
     run: Run,
     summary: FosTrial,
     recorded: Recorded,
@@ -140,6 +141,7 @@ pub fn run_fos(
             wall_seconds: t.elapsed().as_secs_f64(),
         };
         Ok(TrialResult {
+            index,
             run,
             summary,
             recorded,
@@ -152,8 +154,13 @@ pub fn run_fos(
     let mut lo = spec.min; // stable side
     let mut hi = spec.max; // failed side
     let mut lo_known = false;
-    let mut hi_run: Option<Run> = None;
-    let mut lo_run: Option<Run> = None;
+    let mut hi_known = false;
+    // The failed trial just above the factor, unless it is also the one below.
+    let mut hi_run: Option<(u32, Run)> = None;
+    // The failed trial with the smallest factor in which a block moved beyond the threshold
+    // (the developed mechanism: a trial barely above the factor may only creep).
+    let mut moved_run: Option<(f64, u32, Run)> = None;
+    let mut lo_run: Option<(u32, Run)> = None;
     // Round 0 evaluates the two ends; later rounds `width` interior points.
     let mut candidates = vec![spec.min, spec.max];
     loop {
@@ -192,6 +199,7 @@ pub fn run_fos(
         }
         for r in round {
             let TrialResult {
+                index,
                 run,
                 summary,
                 recorded,
@@ -202,11 +210,23 @@ pub fn run_fos(
                 if f >= lo || !lo_known {
                     lo = f;
                     lo_known = true;
-                    lo_run = Some(run);
+                    lo_run = Some((index, run));
                 }
-            } else if f <= hi || hi_run.is_none() {
-                hi = f;
-                hi_run = Some(run);
+            } else {
+                let moved = run.end.max_displacement > spec.failure_displacement;
+                let closest = f <= hi || !hi_known;
+                if closest {
+                    hi = f;
+                    hi_known = true;
+                }
+                if moved && moved_run.as_ref().is_none_or(|(m, _, _)| f < *m) {
+                    moved_run = Some((f, index, run));
+                    if closest {
+                        hi_run = None;
+                    }
+                } else if closest {
+                    hi_run = Some((index, run));
+                }
             }
             trials.push(summary);
         }
@@ -216,12 +236,12 @@ pub fn run_fos(
                 warnings.push(format!("fos: the scene fails even at the lowest trial factor {}: the factor is below it", spec.min));
                 break;
             }
-            if hi_run.is_none() {
+            if !hi_known {
                 warnings.push(format!("fos: the scene is stable even at the highest trial factor {}: the factor is above it", spec.max));
                 break;
             }
         }
-        if lo_known && hi_run.is_some() && lo > hi {
+        if lo_known && hi_known && lo > hi {
             warnings.push(format!(
                 "fos: the trials are not monotonic (stable at {lo}, failed at {hi}); the factor is uncertain in between"
             ));
@@ -234,14 +254,19 @@ pub fn run_fos(
             .map(|k| lo + (hi - lo) * k as f64 / (width + 1) as f64)
             .collect();
     }
-    let factor = match (lo_known, hi_run.is_some()) {
+    let factor = match (lo_known, hi_known) {
         (true, true) => 0.5 * (lo + hi),
         (true, false) => spec.max,
         _ => spec.min,
     };
-    // The result describes the failed trial just above the factor (the mechanism); when no
+    // The result describes the mechanism: the failed trial nearest above the factor in which a
+    // block moved beyond the threshold, else the failed trial just above the factor; when no
     // trial failed, the most reduced stable one.
-    let shown = hi_run.or(lo_run).expect("at least one trial ran");
+    let (shown_trial, shown) = moved_run
+        .map(|(_, i, r)| (i, r))
+        .or(hi_run)
+        .or(lo_run)
+        .expect("at least one trial ran");
     let mechanism: Vec<String> = {
         let b = &shown.built.model.blocks;
         (0..n_free)
@@ -259,6 +284,7 @@ pub fn run_fos(
         bracket: [lo, hi],
         trials,
         mechanism,
+        shown_trial,
     });
     doc.diagnostics.settings.scene_hash = scene.canonical_hash();
     Ok(doc)

@@ -299,22 +299,18 @@ fn wedge_strength_reduction_factor_is_hoek_bray_and_it_slides_along_the_intersec
     // of intersection.
     let fos = r.fos.as_ref().unwrap();
     assert_eq!(fos.mechanism.len(), 1);
+    // The result shows a failed trial above the factor in which the wedge moved beyond the
+    // failure threshold.
+    let shown = &fos.trials[fos.shown_trial as usize - 1];
+    assert_eq!(shown.verdict, "failed");
+    assert!(shown.factor >= fos.bracket[1] && shown.max_displacement > 0.01, "{shown:?}");
     let w = r.blocks.iter().find(|b| b.id == fos.mechanism[0]).unwrap();
     let off = angle_to(w.displacement, trend, plunge);
     println!(
         "mechanism {}: displacement {:?}, {off:.3} deg off the line {trend:.2}/{plunge:.2}",
         w.id, w.displacement
     );
-    // The failed trial just above the factor can be arbitrarily close to it, so the wedge may
-    // creep rather than run; its motion must still stand clear of every stable trial's elastic
-    // movement before its direction means anything.
-    let elastic = fos
-        .trials
-        .iter()
-        .filter(|t| t.verdict == "stable")
-        .map(|t| t.max_displacement)
-        .fold(0.0f64, f64::max);
-    assert!(norm(w.displacement) > 10.0 * elastic, "{} vs stable {elastic}", norm(w.displacement));
+    assert!(norm(w.displacement) > 0.005);
     assert!(off < 2.0, "{off} deg off the line of intersection");
     // The result's kinematic report finds the same wedge with the same factor.
     let k = r.kinematics.as_ref().expect("kinematics beside fos in the result");
