@@ -19,8 +19,8 @@
 
 use super::dynamic::{prepare, result_document, step_loop, Run, Stage, TrialStop};
 use super::{Control, Observer, Progress, RunError, RunOptions};
-use crate::result::{EnergyRecord, FosReport, FosTrial, ResultDoc};
 use crate::dynamics::StrengthLoss;
+use crate::result::{EnergyRecord, FosReport, FosTrial, ResultDoc};
 use crate::scene::{Scene, StopMode};
 use rayon::prelude::*;
 use std::time::Instant;

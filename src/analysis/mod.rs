@@ -169,18 +169,38 @@ mod tests {
         let scene = planar_slope("fos");
         let mut doc = run(&scene, &RunOptions::default(), &mut NoObserver).expect("run");
         let k = doc.kinematics.clone().expect("kinematics");
-        let le = k["summary"]["min_factor"]["factor"].as_f64().expect("a removable block");
+        let le = k["summary"]["min_factor"]["factor"]
+            .as_f64()
+            .expect("a removable block");
         let f = doc.fos.as_ref().expect("fos").factor;
-        let compared = |d: &ResultDoc| d.diagnostics.warnings.iter().any(|w| w.contains("limit equilibrium gives"));
+        let compared = |d: &ResultDoc| {
+            d.diagnostics
+                .warnings
+                .iter()
+                .any(|w| w.contains("limit equilibrium gives"))
+        };
         assert_eq!(compared(&doc), (f - le).abs() > FOS_LE_DISAGREEMENT * le);
         // Move the factor 10% away: the warning names both numbers.
         doc.diagnostics.warnings.clear();
         doc.fos.as_mut().unwrap().factor = 1.1 * le;
         attach_kinematics(&scene, &mut doc);
-        let w = doc.diagnostics.warnings.iter().find(|w| w.contains("limit equilibrium gives")).expect("warning");
-        assert!(w.contains(&format!("{:.3}", 1.1 * le)) && w.contains(&format!("{le:.3}")), "{w}");
+        let w = doc
+            .diagnostics
+            .warnings
+            .iter()
+            .find(|w| w.contains("limit equilibrium gives"))
+            .expect("warning");
+        assert!(
+            w.contains(&format!("{:.3}", 1.1 * le)) && w.contains(&format!("{le:.3}")),
+            "{w}"
+        );
         // A dynamic run of the same slope carries the report too, with nothing to compare.
-        let dynamic = run(&planar_slope("dynamic"), &RunOptions::default(), &mut NoObserver).expect("run");
+        let dynamic = run(
+            &planar_slope("dynamic"),
+            &RunOptions::default(),
+            &mut NoObserver,
+        )
+        .expect("run");
         assert_eq!(dynamic.kinematics.as_ref(), Some(&k));
         assert!(!compared(&dynamic));
     }

@@ -20,9 +20,9 @@
 //!   rotation of a 1×1×2 box (|L|, energy and the precession of its axis at |L|/I1).
 
 use super::harness::{
-    block, centroid, cores, gaussian_lowpass, lp_stiffness, md_table, modes, norm3, observed_order, print_line,
-    prony_mode, prony_stride, reference_lps, run_scene, run_value, scene_of, sci, trace, BlockOnBase, EnergyAlarm,
-    EnergyTrace,
+    block, centroid, cores, gaussian_lowpass, lp_stiffness, md_table, modes, norm3, observed_order,
+    print_line, prony_mode, prony_stride, reference_lps, run_scene, run_value, scene_of, sci,
+    trace, BlockOnBase, EnergyAlarm, EnergyTrace,
 };
 use crate::analysis::{dynamic, NoObserver, RunError, RunOptions};
 use anyhow::Context;
@@ -307,7 +307,10 @@ fn sliding_accel(g: f64, theta_deg: f64, phi_deg: f64) -> f64 {
 /// Case 1 (and the 3DEC sliding block): sliding displacement after a fixed time.
 pub fn sliding(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
     let mut out = Vec::new();
-    let mut sink = Sink { out: &mut out, print: cfg.print };
+    let mut sink = Sink {
+        out: &mut out,
+        print: cfg.print,
+    };
     let g = 9.81;
     for &f in &cfg.dt_factors {
         // (case, scene, acceleration)
@@ -318,8 +321,16 @@ pub fn sliding(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
             control: json!({"duration": 0.5, "dt_factor": f, "record_every": 100}),
             ..Default::default()
         };
-        cases.push(("sliding_friction", base(20.0).value(), sliding_accel(g, 30.0, 20.0)));
-        cases.push(("sliding_frictionless", base(0.0).value(), sliding_accel(g, 30.0, 0.0)));
+        cases.push((
+            "sliding_friction",
+            base(20.0).value(),
+            sliding_accel(g, 30.0, 20.0),
+        ));
+        cases.push((
+            "sliding_frictionless",
+            base(0.0).value(),
+            sliding_accel(g, 30.0, 0.0),
+        ));
         // Cohesive slab: capacity c·A + friction = 0.8 × the driving force (c = tensile
         // strength), so it fails at once and slides on residual friction. Flat, so that the
         // overturning moment leaves every LP in compression.
@@ -333,7 +344,11 @@ pub fn sliding(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
             control: json!({"duration": 0.5, "dt_factor": f, "record_every": 100, "damping": {"contact": 0.3}}),
             ..Default::default()
         };
-        cases.push(("sliding_cohesion", slab.value(), sliding_accel(g, 30.0, 20.0)));
+        cases.push((
+            "sliding_cohesion",
+            slab.value(),
+            sliding_accel(g, 30.0, 20.0),
+        ));
         // Itasca's block: 10 m wide, 5 m high, on 40°, φ 20°, soft joints; contact damping
         // calms the normal start-up (slipping LPs carry exactly their Mohr–Coulomb limit).
         let itasca = BlockOnBase {
@@ -347,7 +362,11 @@ pub fn sliding(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         };
         let mut itasca2 = itasca.clone();
         itasca2.control["duration"] = json!(2.0);
-        cases.push(("itasca_sliding", itasca.value(), sliding_accel(10.0, 40.0, 20.0)));
+        cases.push((
+            "itasca_sliding",
+            itasca.value(),
+            sliding_accel(10.0, 40.0, 20.0),
+        ));
         let mut v1 = None;
         for (name, v, acc) in cases {
             let (r, wall) = run_value(&v)?;
@@ -399,15 +418,31 @@ const VIB_RHO: f64 = 2600.0;
 /// Reference modes of the vibration block from its own LP stiffness: (name, mode).
 pub fn vibration_reference() -> Vec<(String, super::harness::Mode)> {
     let [a, b, h] = VIB_SIZE;
-    let corners = [[-a / 2.0, -b / 2.0], [a / 2.0, -b / 2.0], [a / 2.0, b / 2.0], [-a / 2.0, b / 2.0]];
-    let lps: Vec<([f64; 3], f64)> =
-        reference_lps(&corners, 0).into_iter().map(|(p, ar)| ([p[0], p[1], -h / 2.0], ar)).collect();
+    let corners = [
+        [-a / 2.0, -b / 2.0],
+        [a / 2.0, -b / 2.0],
+        [a / 2.0, b / 2.0],
+        [-a / 2.0, b / 2.0],
+    ];
+    let lps: Vec<([f64; 3], f64)> = reference_lps(&corners, 0)
+        .into_iter()
+        .map(|(p, ar)| ([p[0], p[1], -h / 2.0], ar))
+        .collect();
     let k = lp_stiffness(&lps, [0.0, 0.0, 1.0], VIB_KN, VIB_KS);
     let m = VIB_RHO * a * b * h;
-    let md = [m, m, m, m * (b * b + h * h) / 12.0, m * (a * a + h * h) / 12.0, m * (a * a + b * b) / 12.0];
+    let md = [
+        m,
+        m,
+        m,
+        m * (b * b + h * h) / 12.0,
+        m * (a * a + h * h) / 12.0,
+        m * (a * a + b * b) / 12.0,
+    ];
     let all = modes(&k, md);
     let dominant = |md: &super::harness::Mode| {
-        (0..6).max_by(|&i, &j| md.weighted[i].abs().total_cmp(&md.weighted[j].abs())).unwrap_or(0)
+        (0..6)
+            .max_by(|&i, &j| md.weighted[i].abs().total_cmp(&md.weighted[j].abs()))
+            .unwrap_or(0)
     };
     let mut named = Vec::new();
     let (mut x_seen, mut y_seen) = (0, 0);
@@ -417,11 +452,21 @@ pub fn vibration_reference() -> Vec<(String, super::harness::Mode)> {
             5 => "torsion".to_string(),
             0 | 4 => {
                 x_seen += 1;
-                if x_seen == 1 { "sway_rocking_x_low" } else { "sway_rocking_x_high" }.to_string()
+                if x_seen == 1 {
+                    "sway_rocking_x_low"
+                } else {
+                    "sway_rocking_x_high"
+                }
+                .to_string()
             }
             _ => {
                 y_seen += 1;
-                if y_seen == 1 { "sway_rocking_y_low" } else { "sway_rocking_y_high" }.to_string()
+                if y_seen == 1 {
+                    "sway_rocking_y_low"
+                } else {
+                    "sway_rocking_y_high"
+                }
+                .to_string()
             }
         };
         named.push((name, md));
@@ -457,7 +502,10 @@ fn vibration_scene(
 }
 
 /// Runs one vibration scene and fits its kinetic energy: (θ, ln|z|) per step, and the run.
-fn vibration_fit(v: &serde_json::Value, omega_ref: f64) -> anyhow::Result<((f64, f64), crate::result::ResultDoc, f64)> {
+fn vibration_fit(
+    v: &serde_json::Value,
+    omega_ref: f64,
+) -> anyhow::Result<((f64, f64), crate::result::ResultDoc, f64)> {
     let scene = scene_of(v)?;
     let mut tr = EnergyTrace::default();
     let t0 = Instant::now();
@@ -465,14 +513,18 @@ fn vibration_fit(v: &serde_json::Value, omega_ref: f64) -> anyhow::Result<((f64,
     let wall = t0.elapsed().as_secs_f64();
     // Skip the opening records (the first kick is a half step).
     let y = &tr.kinetic[2.min(tr.kinetic.len())..];
-    let fit = prony_mode(y, prony_stride(omega_ref * r.dt)).context("no oscillation found in the kinetic energy")?;
+    let fit = prony_mode(y, prony_stride(omega_ref * r.dt))
+        .context("no oscillation found in the kinetic energy")?;
     Ok((fit, r, wall))
 }
 
 /// Case 4: frequencies of a block bonded to its joint, and the log decrement at ζ = 0.05.
 pub fn vibration(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
     let mut out = Vec::new();
-    let mut sink = Sink { out: &mut out, print: cfg.print };
+    let mut sink = Sink {
+        out: &mut out,
+        print: cfg.print,
+    };
     let reference = vibration_reference();
     for &f in &cfg.dt_factors {
         for (name, mode) in &reference {
@@ -482,15 +534,38 @@ pub fn vibration(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
             let (measured, exact, q) = if name == "vertical_period" {
                 (2.0 * PI / omega_h, 2.0 * PI / mode.omega, "period, s")
             } else {
-                (omega_h / (2.0 * PI), mode.omega / (2.0 * PI), "frequency, Hz")
+                (
+                    omega_h / (2.0 * PI),
+                    mode.omega / (2.0 * PI),
+                    "frequency, Hz",
+                )
             };
-            sink.push(record(name, f, 0, measured, exact, q, r.steps, r.diagnostics.lumped_points, wall, r.dt));
+            sink.push(record(
+                name,
+                f,
+                0,
+                measured,
+                exact,
+                q,
+                r.steps,
+                r.diagnostics.lumped_points,
+                wall,
+                r.dt,
+            ));
         }
         // Damped vertical mode.
         let zeta = 0.05;
-        let (_, vert) = reference.iter().find(|(n, _)| n == "vertical_period").context("vertical mode")?;
+        let (_, vert) = reference
+            .iter()
+            .find(|(n, _)| n == "vertical_period")
+            .context("vertical mode")?;
         let decrement = |z: f64| 2.0 * PI * z / (1.0 - z * z).sqrt();
-        let v = vibration_scene(vert, f, cfg.vibration_periods.min(10.0), json!({"mass": zeta}));
+        let v = vibration_scene(
+            vert,
+            f,
+            cfg.vibration_periods.min(10.0),
+            json!({"mass": zeta}),
+        );
         let ((theta, lnz), r, wall) = vibration_fit(&v, vert.omega)?;
         let delta = -lnz * 2.0 * PI / theta;
         sink.push(record(
@@ -506,7 +581,12 @@ pub fn vibration(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
             r.dt,
         ));
         // Contact damping at the same nominal ratio.
-        let v = vibration_scene(vert, f, cfg.vibration_periods.min(10.0), json!({"contact": zeta}));
+        let v = vibration_scene(
+            vert,
+            f,
+            cfg.vibration_periods.min(10.0),
+            json!({"contact": zeta}),
+        );
         let ((theta, lnz), r, wall) = vibration_fit(&v, vert.omega)?;
         let delta = -lnz * 2.0 * PI / theta;
         sink.push(record(
@@ -560,7 +640,10 @@ fn column_value(
 /// Case 5: the column — static settlement and joint stress, and the pulse's travel time.
 pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
     let mut out = Vec::new();
-    let mut sink = Sink { out: &mut out, print: cfg.print };
+    let mut sink = Sink {
+        out: &mut out,
+        print: cfg.print,
+    };
     let (g, rho, kn, l): (f64, f64, f64, f64) = (9.81, 2600.0, 1e10, 1.0);
     let area = l * l;
     let w = rho * g * l * l * l;
@@ -579,7 +662,21 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         let run = pool.install(|| -> anyhow::Result<_> {
             let p = dynamic::prepare(&scene)?;
             let dt = p.dt;
-            Ok((dynamic::step_loop(&scene, p.built, dt, &RunOptions::default(), &mut NoObserver, &dynamic::Stage { trial: 0, fos: None }, t0)?, dt))
+            Ok((
+                dynamic::step_loop(
+                    &scene,
+                    p.built,
+                    dt,
+                    &RunOptions::default(),
+                    &mut NoObserver,
+                    &dynamic::Stage {
+                        trial: 0,
+                        fos: None,
+                    },
+                    t0,
+                )?,
+                dt,
+            ))
         })?;
         let wall = t0.elapsed().as_secs_f64();
         let (run, dt) = run;
@@ -587,10 +684,17 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         let lps = m.n_lps();
         let mut worst_u = (0.0f64, 0.0, 1.0);
         for k in 0..STACK_N {
-            let s = run.built.ids.iter().position(|id| id == &format!("s{k}")).context("column block")?;
+            let s = run
+                .built
+                .ids
+                .iter()
+                .position(|id| id == &format!("s{k}"))
+                .context("column block")?;
             let mi = run.built.model_index[s];
             let u = m.blocks.pos[mi][2] - m.blocks.pos0[mi][2];
-            let exact: f64 = -(0..=k).map(|j| (STACK_N - j) as f64 * w / (kn * area)).sum::<f64>();
+            let exact: f64 = -(0..=k)
+                .map(|j| (STACK_N - j) as f64 * w / (kn * area))
+                .sum::<f64>();
             let e = ((u - exact) / exact).abs();
             if e >= worst_u.0 {
                 worst_u = (e, u, exact);
@@ -601,7 +705,10 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         for ci in 0..c.a.len() {
             // The upper block of the joint (b: a is the lower one or the fixed base).
             let sb = run.built.scene_of(c.b[ci] as usize);
-            let k: usize = run.built.ids[sb].trim_start_matches('s').parse().context("column id")?;
+            let k: usize = run.built.ids[sb]
+                .trim_start_matches('s')
+                .parse()
+                .context("column id")?;
             let ia = c.a[ci] as usize;
             let r = &m.blocks.rot[ia];
             let nb = c.normal[ci];
@@ -613,7 +720,10 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
             let f = c.force[ci];
             // Contact area from the LP springs: Σ kn·Ai / kn (padding LPs carry kn = 0).
             let kn_joint = run.built.joint_laws[c.joint[ci] as usize].kn;
-            let a: f64 = (c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize).map(|i| m.lps.kn[i]).sum::<f64>() / kn_joint;
+            let a: f64 = (c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize)
+                .map(|i| m.lps.kn[i])
+                .sum::<f64>()
+                / kn_joint;
             let sigma = (f[0] * n[0] + f[1] * n[1] + f[2] * n[2]) / a;
             let exact = (STACK_N - k) as f64 * rho * g * l;
             let e = ((sigma - exact) / exact).abs();
@@ -666,8 +776,16 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         let first = format!("s{}", PULSE_COLUMN - 1);
         let last = format!("s{}", PULSE_COLUMN - 1 - PULSE_BLOCKS);
         let built0 = crate::dynamics::build_model(&scene, None)?;
-        let i1 = built0.model_index[built0.ids.iter().position(|s| *s == first).context("top block")?];
-        let i2 = built0.model_index[built0.ids.iter().position(|s| *s == last).context("block 21")?];
+        let i1 = built0.model_index[built0
+            .ids
+            .iter()
+            .position(|s| *s == first)
+            .context("top block")?];
+        let i2 = built0.model_index[built0
+            .ids
+            .iter()
+            .position(|s| *s == last)
+            .context("block 21")?];
         let mut v1 = Vec::with_capacity(steps as usize + 1);
         let mut v2 = Vec::with_capacity(steps as usize + 1);
         let tr = trace(&scene, steps, |_, b| {
@@ -700,7 +818,10 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
 /// Case 6: the undamped elastic bounce and the free rotation of a 1×1×2 box.
 pub fn energy(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
     let mut out = Vec::new();
-    let mut sink = Sink { out: &mut out, print: cfg.print };
+    let mut sink = Sink {
+        out: &mut out,
+        print: cfg.print,
+    };
     let (g, h_drop, kn, rho): (f64, f64, f64, f64) = (9.81, 0.01, 1e10, 2600.0);
     let m = rho;
     for &f in &cfg.dt_factors {
@@ -774,9 +895,12 @@ pub fn energy(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         let l = rm * ib * rm.transpose() * wv;
         let e = 0.5 * l.dot(&wv);
         let axis = nalgebra::Unit::new_normalize(l0);
-        let expect = nalgebra::Rotation3::from_axis_angle(&axis, l0.norm() / i1 * r.time) * nalgebra::Vector3::z();
+        let expect = nalgebra::Rotation3::from_axis_angle(&axis, l0.norm() / i1 * r.time)
+            * nalgebra::Vector3::z();
         let got = rm * nalgebra::Vector3::z();
-        let err = ((l - l0).norm() / l0.norm()).max(((e - e0) / e0).abs()).max((got - expect).norm());
+        let err = ((l - l0).norm() / l0.norm())
+            .max(((e - e0) / e0).abs())
+            .max((got - expect).norm());
         // Reported as measured = 1 + error against exact = 1 (a combined relative error).
         sink.push(record(
             "free_rotation",
@@ -851,10 +975,17 @@ pub fn elastic_face_regime(
 pub fn itasca_regimes(cfg: &AccuracyConfig) -> anyhow::Result<(Vec<Record>, Vec<RegimeRow>)> {
     let mut out = Vec::new();
     let mut rows = Vec::new();
-    let mut sink = Sink { out: &mut out, print: cfg.print };
+    let mut sink = Sink {
+        out: &mut out,
+        print: cfg.print,
+    };
     let b = 10.0;
     let t_end = 4.0;
-    let cases = [("stable", 10.0, 40.1, 40.0), ("sliding", 5.0, 20.0, 40.0), ("toppling", 25.0, 40.0, 30.0)];
+    let cases = [
+        ("stable", 10.0, 40.1, 40.0),
+        ("sliding", 5.0, 20.0, 40.0),
+        ("toppling", 25.0, 40.0, 30.0),
+    ];
     for kn in [1e7, 1e9] {
         for &r in &cfg.regime_refines {
             for (name, h, phi, theta) in cases {
@@ -971,7 +1102,11 @@ pub fn topple_trial(
     let m = 2600.0 * b * b * h;
     // Toppling turns potential energy into motion; a standing block keeps only its start-up
     // ringing, ~m·g·δ (δ ~ 1e-5 m here). 1e-3·m·g·h separates the two by orders of magnitude.
-    let mut alarm = EnergyAlarm { threshold: 1e-3 * m * 9.81 * h, tripped: false, steps: 0 };
+    let mut alarm = EnergyAlarm {
+        threshold: 1e-3 * m * 9.81 * h,
+        tripped: false,
+        steps: 0,
+    };
     let t0 = Instant::now();
     let res = run_scene(&scene, Some(1), &mut alarm);
     let wall = t0.elapsed().as_secs_f64();
@@ -979,7 +1114,12 @@ pub fn topple_trial(
     match res {
         Ok(r) => {
             let rot = norm3(block(&r, "b1")?.rotation);
-            Ok((alarm.tripped || rot > 0.1, r.steps, wall, r.diagnostics.lumped_points))
+            Ok((
+                alarm.tripped || rot > 0.1,
+                r.steps,
+                wall,
+                r.diagnostics.lumped_points,
+            ))
         }
         Err(RunError::Cancelled { step }) => Ok((true, step, wall, lps)),
         Err(e) => Err(e.into()),
@@ -987,10 +1127,16 @@ pub fn topple_trial(
 }
 
 /// Case 3: the toppling threshold by bisection on the incline angle, per lp_refine.
-pub fn toppling_threshold(cfg: &AccuracyConfig, b_over_h: f64) -> anyhow::Result<(Vec<Record>, Vec<ThresholdRow>)> {
+pub fn toppling_threshold(
+    cfg: &AccuracyConfig,
+    b_over_h: f64,
+) -> anyhow::Result<(Vec<Record>, Vec<ThresholdRow>)> {
     let mut out = Vec::new();
     let mut rows = Vec::new();
-    let mut sink = Sink { out: &mut out, print: cfg.print };
+    let mut sink = Sink {
+        out: &mut out,
+        print: cfg.print,
+    };
     let exact = b_over_h.atan().to_degrees();
     let name = format!("toppling_bh{b_over_h}");
     let mut previous: Option<f64> = None;
@@ -1024,7 +1170,18 @@ pub fn toppling_threshold(cfg: &AccuracyConfig, b_over_h: f64) -> anyhow::Result
         let found = 0.5 * (lo + hi);
         previous = Some(found);
         let lever = (1.0 - 1.0 / (3.0 * 2f64.powi(r as i32))) * b_over_h;
-        sink.push(record(&name, 0.1, r, found, exact, "toppling threshold, degrees", steps, lps, wall, 0.0));
+        sink.push(record(
+            &name,
+            0.1,
+            r,
+            found,
+            exact,
+            "toppling threshold, degrees",
+            steps,
+            lps,
+            wall,
+            0.0,
+        ));
         rows.push(ThresholdRow {
             b_over_h,
             lp_refine: r,
@@ -1051,7 +1208,16 @@ pub fn orders(records: &[Record]) -> Vec<OrderRow> {
         let toppling = c.name.starts_with("toppling");
         let pts: Vec<(f64, f64)> = recs
             .iter()
-            .map(|r| (if toppling { 2f64.powi(-(r.lp_refine as i32)) } else { r.dt_factor }, r.error))
+            .map(|r| {
+                (
+                    if toppling {
+                        2f64.powi(-(r.lp_refine as i32))
+                    } else {
+                        r.dt_factor
+                    },
+                    r.error,
+                )
+            })
             .collect();
         let ord = observed_order(&pts, 1e-11);
         let (expected, verdict) = match c.expect {
@@ -1064,7 +1230,10 @@ pub fn orders(records: &[Record]) -> Vec<OrderRow> {
                 },
             ),
             Expect::Plateau => ("none (dt-independent)".to_string(), "plateau".to_string()),
-            Expect::Exact => ("none (exact for the scheme)".to_string(), "exact".to_string()),
+            Expect::Exact => (
+                "none (exact for the scheme)".to_string(),
+                "exact".to_string(),
+            ),
         };
         out.push(OrderRow {
             case: c.name.to_string(),
@@ -1121,7 +1290,11 @@ pub fn markdown(suite: &Suite) -> String {
     s.push_str("## Summary at the default dt_factor 0.1\n\n");
     let mut rows = Vec::new();
     for c in CASES.iter().filter(|c| c.exact_case) {
-        if let Some(r) = suite.records.iter().find(|r| r.case == c.name && r.dt_factor == 0.1 && r.lp_refine == 0) {
+        if let Some(r) = suite
+            .records
+            .iter()
+            .find(|r| r.case == c.name && r.dt_factor == 0.1 && r.lp_refine == 0)
+        {
             rows.push(vec![
                 format!("`{}`", c.name),
                 r.quantity.clone(),
@@ -1132,9 +1305,23 @@ pub fn markdown(suite: &Suite) -> String {
             ]);
         }
     }
-    s.push_str(&md_table(&["case", "quantity", "exact", "slopedem", "relative error", "within 1%"], &rows));
+    s.push_str(&md_table(
+        &[
+            "case",
+            "quantity",
+            "exact",
+            "slopedem",
+            "relative error",
+            "within 1%",
+        ],
+        &rows,
+    ));
     let fails = rows.iter().filter(|r| r[5] == "FAIL").count();
-    s.push_str(&format!("\n{} of {} exact cases are within 1% at dt_factor 0.1.\n\n", rows.len() - fails, rows.len()));
+    s.push_str(&format!(
+        "\n{} of {} exact cases are within 1% at dt_factor 0.1.\n\n",
+        rows.len() - fails,
+        rows.len()
+    ));
     s.push_str("## Observed convergence order\n\n");
     let rows: Vec<Vec<String>> = suite
         .orders
@@ -1144,12 +1331,17 @@ pub fn markdown(suite: &Suite) -> String {
                 format!("`{}`", o.case),
                 o.against.clone(),
                 o.expected.clone(),
-                o.observed_order.map(|x| format!("{x:.2}")).unwrap_or_else(|| "—".into()),
+                o.observed_order
+                    .map(|x| format!("{x:.2}"))
+                    .unwrap_or_else(|| "—".into()),
                 o.verdict.clone(),
             ]
         })
         .collect();
-    s.push_str(&md_table(&["case", "against", "expected order", "observed", "verdict"], &rows));
+    s.push_str(&md_table(
+        &["case", "against", "expected order", "observed", "verdict"],
+        &rows,
+    ));
     s.push_str("\nThe observed order is the least-squares slope of ln(error) against ln(dt_factor) (against ln 2^-r for the toppling thresholds) over the points above round-off (1e-11). `plateau` cases have an error that does not come from the time step (the elastic start-up of a sliding block, a static state); `exact` cases are exact for the scheme, so their error is round-off or the floor of the measurement.\n\n");
 
     s.push_str("## 3DEC verification block: regimes and lumped points\n\n");
@@ -1166,10 +1358,18 @@ pub fn markdown(suite: &Suite) -> String {
                 r.exact.clone(),
                 r.lp_statics.clone(),
                 r.elastic_statics.clone(),
-                if r.run == r.exact { r.run.clone() } else { format!("**{}**", r.run) },
+                if r.run == r.exact {
+                    r.run.clone()
+                } else {
+                    format!("**{}**", r.run)
+                },
                 format!("{:.4}", r.rotation),
                 format!("{:.4}", r.displacement),
-                if r.warning.is_empty() { "—".into() } else { r.warning.clone() },
+                if r.warning.is_empty() {
+                    "—".into()
+                } else {
+                    r.warning.clone()
+                },
             ]
         })
         .collect();
@@ -1197,20 +1397,40 @@ pub fn markdown(suite: &Suite) -> String {
     };
     for kn in kns {
         for case in ["stable", "sliding", "toppling"] {
-            let rs: Vec<&RegimeRow> = suite.regimes.iter().filter(|r| r.case == case && r.kn == kn).collect();
-            let bad: Vec<u32> = rs.iter().filter(|r| r.run != r.exact).map(|r| r.lp_refine).collect();
+            let rs: Vec<&RegimeRow> = suite
+                .regimes
+                .iter()
+                .filter(|r| r.case == case && r.kn == kn)
+                .collect();
+            let bad: Vec<u32> = rs
+                .iter()
+                .filter(|r| r.run != r.exact)
+                .map(|r| r.lp_refine)
+                .collect();
             if rs.is_empty() {
                 continue;
             }
             if bad.is_empty() {
-                s.push_str(&format!("- kn {}: the `{case}` block has the exact regime at every lp_refine.\n", sci(kn)));
+                s.push_str(&format!(
+                    "- kn {}: the `{case}` block has the exact regime at every lp_refine.\n",
+                    sci(kn)
+                ));
                 continue;
             }
             let top = *bad.iter().max().unwrap_or(&0);
-            let fixed = rs.iter().filter(|r| r.run == r.exact && r.lp_refine > top).map(|r| r.lp_refine).min();
-            let why_lp: Vec<u32> =
-                rs.iter().filter(|r| r.run != r.exact && r.lp_statics != r.exact).map(|r| r.lp_refine).collect();
-            let why_el = rs.iter().any(|r| r.run != r.exact && r.elastic_statics != r.exact);
+            let fixed = rs
+                .iter()
+                .filter(|r| r.run == r.exact && r.lp_refine > top)
+                .map(|r| r.lp_refine)
+                .min();
+            let why_lp: Vec<u32> = rs
+                .iter()
+                .filter(|r| r.run != r.exact && r.lp_statics != r.exact)
+                .map(|r| r.lp_refine)
+                .collect();
+            let why_el = rs
+                .iter()
+                .any(|r| r.run != r.exact && r.elastic_statics != r.exact);
             s.push_str(&format!(
                 "- kn {}: the `{case}` block changes regime at lp_refine {:?}{}{}; {}.\n",
                 sci(kn),
@@ -1268,14 +1488,21 @@ pub fn markdown(suite: &Suite) -> String {
         if recs.is_empty() {
             continue;
         }
-        s.push_str(&format!("### `{}`\n\n{}. Reference: {}.\n\n", c.name, c.title, c.formula));
+        s.push_str(&format!(
+            "### `{}`\n\n{}. Reference: {}.\n\n",
+            c.name, c.title, c.formula
+        ));
         let rows: Vec<Vec<String>> = recs
             .iter()
             .map(|r| {
                 vec![
                     format!("{}", r.dt_factor),
                     r.lp_refine.to_string(),
-                    if r.dt > 0.0 { format!("{:.3e}", r.dt) } else { "auto".into() },
+                    if r.dt > 0.0 {
+                        format!("{:.3e}", r.dt)
+                    } else {
+                        "auto".into()
+                    },
                     r.steps.to_string(),
                     r.lumped_points.to_string(),
                     format!("{:.10e}", r.measured),
@@ -1286,7 +1513,17 @@ pub fn markdown(suite: &Suite) -> String {
             })
             .collect();
         s.push_str(&md_table(
-            &["dt_factor", "lp_refine", "dt, s", "steps", "LPs", "slopedem", "exact", "error", "wall, s"],
+            &[
+                "dt_factor",
+                "lp_refine",
+                "dt, s",
+                "steps",
+                "LPs",
+                "slopedem",
+                "exact",
+                "error",
+                "wall, s",
+            ],
             &rows,
         ));
         s.push('\n');
@@ -1324,8 +1561,12 @@ pub fn svg(suite: &Suite, path: &Path) -> anyhow::Result<()> {
     }
     let all: Vec<(f64, f64)> = lines.iter().flat_map(|l| l.1.iter().cloned()).collect();
     anyhow::ensure!(!all.is_empty(), "nothing to plot");
-    let (xmin, xmax) = all.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (ymin, ymax) = all.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let (xmin, xmax) = all
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (ymin, ymax) = all
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let root = SVGBackend::new(path, (1100, 750)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut chart = ChartBuilder::on(&root)
@@ -1352,7 +1593,9 @@ pub fn svg(suite: &Suite, path: &Path) -> anyhow::Result<()> {
             .draw_series(LineSeries::new(pts.iter().cloned(), color.stroke_width(2)))
             .map_err(|e| anyhow::anyhow!("{e}"))?
             .label(name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
         chart
             .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
             .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -1371,19 +1614,27 @@ pub fn svg(suite: &Suite, path: &Path) -> anyhow::Result<()> {
 
 /// `slopedem bench accuracy`: runs the suite, prints JSON lines, writes the report.
 pub fn bench_accuracy(args: &super::AccuracyArgs) -> anyhow::Result<()> {
-    let mut cfg = if args.quick { AccuracyConfig::reduced() } else { AccuracyConfig::full() };
+    let mut cfg = if args.quick {
+        AccuracyConfig::reduced()
+    } else {
+        AccuracyConfig::full()
+    };
     cfg.print = true;
     let suite = run_suite(&cfg)?;
     for o in &suite.orders {
-        print_line(&json!({"case": o.case, "observed_order": o.observed_order, "against": o.against,
-                           "expected": o.expected, "verdict": o.verdict}));
+        print_line(
+            &json!({"case": o.case, "observed_order": o.observed_order, "against": o.against,
+                           "expected": o.expected, "verdict": o.verdict}),
+        );
     }
     std::fs::create_dir_all(&args.out_dir)?;
     let md = args.out_dir.join("accuracy.md");
     std::fs::write(&md, markdown(&suite)).with_context(|| format!("writing {}", md.display()))?;
     let svgp = args.out_dir.join("accuracy.svg");
     svg(&suite, &svgp)?;
-    print_line(&json!({"bench": "accuracy", "wall_seconds": suite.wall_seconds, "cores": cores(),
-                       "records": suite.records.len(), "markdown": md, "svg": svgp}));
+    print_line(
+        &json!({"bench": "accuracy", "wall_seconds": suite.wall_seconds, "cores": cores(),
+                       "records": suite.records.len(), "markdown": md, "svg": svgp}),
+    );
     Ok(())
 }

@@ -18,7 +18,9 @@ use std::time::Instant;
 
 /// Number of cores this machine reports (printed with every benchmark line).
 pub fn cores() -> usize {
-    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
 }
 
 /// Parses a scene document given as a JSON value (the same parser as `slopedem run`).
@@ -27,8 +29,15 @@ pub fn scene_of(v: &Value) -> anyhow::Result<Scene> {
 }
 
 /// Runs a scene through the public driver with `threads` threads and a wall-clock guard.
-pub fn run_scene(scene: &Scene, threads: Option<usize>, observer: &mut dyn Observer) -> Result<ResultDoc, RunError> {
-    let options = RunOptions { threads, max_wall_seconds: Some(300.0) };
+pub fn run_scene(
+    scene: &Scene,
+    threads: Option<usize>,
+    observer: &mut dyn Observer,
+) -> Result<ResultDoc, RunError> {
+    let options = RunOptions {
+        threads,
+        max_wall_seconds: Some(300.0),
+    };
     analysis::run(scene, &options, observer)
 }
 
@@ -103,7 +112,11 @@ pub struct Traced {
 /// ([`dynamic::prepare`]) and [`Stepper`], calling `each(n, built)` after the kick of every
 /// step n: positions are then x(n), `blocks.vel` the half-step velocities v(n+½) and
 /// `blocks.vel_prev` v(n−½) (v0 at n = 0, when the kick is the opening half step).
-pub fn trace(scene: &Scene, steps: u64, mut each: impl FnMut(u64, &Built) + Send) -> anyhow::Result<Traced> {
+pub fn trace(
+    scene: &Scene,
+    steps: u64,
+    mut each: impl FnMut(u64, &Built) + Send,
+) -> anyhow::Result<Traced> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     pool.install(|| {
         let t0 = Instant::now();
@@ -112,7 +125,12 @@ pub fn trace(scene: &Scene, steps: u64, mut each: impl FnMut(u64, &Built) + Send
         let dt = p.dt;
         let mut built = p.built;
         let stepper = Stepper::new(&built.model, built.plan, dt);
-        let mode = StepMode { save: true, energy: true, track: false, drift: false };
+        let mode = StepMode {
+            save: true,
+            energy: true,
+            track: false,
+            drift: false,
+        };
         for n in 0..=steps {
             stepper.forces_and_kick(&mut built.model, n == 0, mode);
             each(n, &built);
@@ -202,7 +220,10 @@ impl BlockOnBase {
 
 /// The result of block `id`.
 pub fn block<'a>(r: &'a ResultDoc, id: &str) -> anyhow::Result<&'a crate::result::BlockResult> {
-    r.blocks.iter().find(|b| b.id == id).ok_or_else(|| anyhow::anyhow!("block {id} missing from the result"))
+    r.blocks
+        .iter()
+        .find(|b| b.id == id)
+        .ok_or_else(|| anyhow::anyhow!("block {id} missing from the result"))
 }
 
 /// Euclidean norm.
@@ -227,8 +248,16 @@ pub fn reference_lps(corners: &[[f64; 2]], refine: u32) -> Vec<([f64; 2], f64)> 
     let c = [cx / a, cy / a];
     fn leaf(t: [[f64; 2]; 3], depth: u32, out: &mut Vec<([f64; 2], f64)>) {
         if depth == 0 {
-            let area = 0.5 * ((t[1][0] - t[0][0]) * (t[2][1] - t[0][1]) - (t[2][0] - t[0][0]) * (t[1][1] - t[0][1]));
-            out.push(([(t[0][0] + t[1][0] + t[2][0]) / 3.0, (t[0][1] + t[1][1] + t[2][1]) / 3.0], area));
+            let area = 0.5
+                * ((t[1][0] - t[0][0]) * (t[2][1] - t[0][1])
+                    - (t[2][0] - t[0][0]) * (t[1][1] - t[0][1]));
+            out.push((
+                [
+                    (t[0][0] + t[1][0] + t[2][0]) / 3.0,
+                    (t[0][1] + t[1][1] + t[2][1]) / 3.0,
+                ],
+                area,
+            ));
             return;
         }
         let mid = |p: [f64; 2], q: [f64; 2]| [(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0];
@@ -256,7 +285,8 @@ pub fn lp_stiffness(lps: &[([f64; 3], f64)], normal: [f64; 3], kn: f64, ks: f64)
         let k = nn * (kn * area) + (Matrix3::identity() - nn) * (ks * area);
         let x = Vector3::from(*r).cross_matrix();
         let mut j = nalgebra::Matrix3x6::zeros();
-        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+        j.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
         j.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-x));
         k6 += j.transpose() * k * j;
     }
@@ -277,7 +307,9 @@ pub struct Mode {
 /// Natural modes of K with the diagonal mass matrix `m_diag` (m, m, m, Ixx, Iyy, Izz),
 /// sorted by frequency: eigenvalues of M^-½·K·M^-½.
 pub fn modes(k: &Matrix6<f64>, m_diag: [f64; 6]) -> Vec<Mode> {
-    let mh = Matrix6::from_diagonal(&nalgebra::Vector6::from_iterator(m_diag.iter().map(|m| 1.0 / m.sqrt())));
+    let mh = Matrix6::from_diagonal(&nalgebra::Vector6::from_iterator(
+        m_diag.iter().map(|m| 1.0 / m.sqrt()),
+    ));
     let a = mh * k * mh;
     let e = nalgebra::SymmetricEigen::new((a + a.transpose()) * 0.5);
     let mut out: Vec<Mode> = (0..6)
@@ -290,7 +322,11 @@ pub fn modes(k: &Matrix6<f64>, m_diag: [f64; 6]) -> Vec<Mode> {
                 shape[d] = phi[d];
                 weighted[d] = y[d];
             }
-            Mode { omega: e.eigenvalues[i].max(0.0).sqrt(), shape, weighted }
+            Mode {
+                omega: e.eigenvalues[i].max(0.0).sqrt(),
+                shape,
+                weighted,
+            }
         })
         .collect();
     out.sort_by(|a, b| a.omega.total_cmp(&b.omega));
@@ -376,7 +412,11 @@ pub fn linear_frequencies(built: &Built) -> Vec<f64> {
     }
     let a = &s * k * &s;
     let a = (&a + a.transpose()) * 0.5;
-    let mut w: Vec<f64> = a.symmetric_eigenvalues().iter().map(|l| l.max(0.0).sqrt()).collect();
+    let mut w: Vec<f64> = a
+        .symmetric_eigenvalues()
+        .iter()
+        .map(|l| l.max(0.0).sqrt())
+        .collect();
     w.sort_by(|x, y| x.total_cmp(y));
     w
 }
@@ -409,7 +449,11 @@ pub fn prony_mode(y: &[f64], stride: usize) -> Option<(f64, f64)> {
     let sol = a.svd(true, true).solve(&rhs, 1e-14).ok()?;
     let comp = Matrix3::new(sol[0], sol[1], sol[2], 1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
     let roots = comp.complex_eigenvalues();
-    let best: Option<Complex<f64>> = roots.iter().cloned().filter(|r| r.im > 0.0).max_by(|a, b| a.im.total_cmp(&b.im));
+    let best: Option<Complex<f64>> = roots
+        .iter()
+        .cloned()
+        .filter(|r| r.im > 0.0)
+        .max_by(|a, b| a.im.total_cmp(&b.im));
     let r = best?;
     let phase = r.im.atan2(r.re);
     let modulus = r.norm();
@@ -429,7 +473,9 @@ pub fn prony_stride(theta: f64) -> usize {
 pub fn gaussian_lowpass(y: &[f64], dt: f64, sigma: f64) -> Vec<f64> {
     let s = sigma / dt;
     let w = (5.0 * s).ceil() as isize;
-    let ker: Vec<f64> = (-w..=w).map(|j| (-((j as f64).powi(2)) / (2.0 * s * s)).exp()).collect();
+    let ker: Vec<f64> = (-w..=w)
+        .map(|j| (-((j as f64).powi(2)) / (2.0 * s * s)).exp())
+        .collect();
     let n = y.len() as isize;
     (-w..(n - w))
         .map(|i| {
@@ -458,8 +504,11 @@ pub fn centroid(y: &[f64], t0: f64, dt: f64) -> f64 {
 /// Observed order: least-squares slope of ln(error) against ln(x), over the points whose
 /// error is above `floor` (round-off); None with fewer than two such points.
 pub fn observed_order(points: &[(f64, f64)], floor: f64) -> Option<f64> {
-    let p: Vec<(f64, f64)> =
-        points.iter().filter(|(x, e)| *x > 0.0 && e.is_finite() && *e > floor).map(|(x, e)| (x.ln(), e.ln())).collect();
+    let p: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|(x, e)| *x > 0.0 && e.is_finite() && *e > floor)
+        .map(|(x, e)| (x.ln(), e.ln()))
+        .collect();
     if p.len() < 2 {
         return None;
     }
@@ -479,7 +528,10 @@ pub fn observed_order(points: &[(f64, f64)], floor: f64) -> Option<f64> {
 pub fn md_table(header: &[&str], rows: &[Vec<String>]) -> String {
     let mut s = String::new();
     s.push_str(&format!("| {} |\n", header.join(" | ")));
-    s.push_str(&format!("|{}\n", header.iter().map(|_| " --- |").collect::<String>()));
+    s.push_str(&format!(
+        "|{}\n",
+        header.iter().map(|_| " --- |").collect::<String>()
+    ));
     for r in rows {
         s.push_str(&format!("| {} |\n", r.join(" | ")));
     }
@@ -493,7 +545,10 @@ pub fn sci(x: f64) -> String {
     } else if !x.is_finite() {
         format!("{x}")
     } else if (1e-3..1e4).contains(&x.abs()) {
-        format!("{:.4}", x).trim_end_matches('0').trim_end_matches('.').to_string()
+        format!("{:.4}", x)
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_string()
     } else {
         format!("{x:.3e}")
     }

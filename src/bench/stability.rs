@@ -6,7 +6,9 @@
 //! and a bisection. The reported critical_dt must not exceed the measured one. Writes
 //! docs/stability.md.
 
-use super::harness::{cores, linear_frequencies, md_table, print_line, run_scene, scene_of, sci, BlockOnBase};
+use super::harness::{
+    cores, linear_frequencies, md_table, print_line, run_scene, scene_of, sci, BlockOnBase,
+};
 use crate::analysis::{dynamic, NoObserver};
 use crate::dynamics::{StepMode, Stepper};
 use crate::result::{Outcome, ResultDoc};
@@ -195,7 +197,14 @@ fn auto_control(max_steps: u64) -> Value {
 }
 
 fn cube(joint: Value, theta: f64, size: [f64; 3], max_steps: u64) -> Value {
-    BlockOnBase { size, theta_deg: theta, joint, control: auto_control(max_steps), ..Default::default() }.value()
+    BlockOnBase {
+        size,
+        theta_deg: theta,
+        joint,
+        control: auto_control(max_steps),
+        ..Default::default()
+    }
+    .value()
 }
 
 /// An n×n×n grid of unit cubes on a fixed base (kn 1e10, ks 5e9, φ 30°).
@@ -240,13 +249,23 @@ pub fn scenes(cfg: &StabilityConfig) -> Vec<StabScene> {
                    sweep_table: bool,
                    exact: bool,
                    threads: Option<usize>| {
-        v.push(StabScene { name: name.into(), what: what.into(), value, threads, measure, sweep_table, exact });
+        v.push(StabScene {
+            name: name.into(),
+            what: what.into(),
+            value,
+            threads,
+            measure,
+            sweep_table,
+            exact,
+        });
     };
     let e = 1e10;
     for ratio in [1.0, 10.0, 100.0, 1000.0] {
         add(
             &format!("rock_LKn/E={ratio}"),
-            &format!("1 m cube, `rock` form E = 10 GPa, L = 1 m, joint_kn = {ratio}·E/L, ks_ratio 0.5"),
+            &format!(
+                "1 m cube, `rock` form E = 10 GPa, L = 1 m, joint_kn = {ratio}·E/L, ks_ratio 0.5"
+            ),
             cube(
                 json!({"friction_deg": 30, "rock": {"young": e, "block_size": 1.0, "joint_kn": ratio * e, "ks_ratio": 0.5}}),
                 0.0,
@@ -260,11 +279,20 @@ pub fn scenes(cfg: &StabilityConfig) -> Vec<StabScene> {
         );
     }
     for kn in [1e10, 1e12, 1e13, 1e14, 1e15] {
-        let name = if kn == 1e10 { "cube".to_string() } else { format!("kn={kn:e}") };
+        let name = if kn == 1e10 {
+            "cube".to_string()
+        } else {
+            format!("kn={kn:e}")
+        };
         add(
             &name,
             &format!("1 m cube, kn = {kn:e} N/m³ given directly, ks = kn/2"),
-            cube(json!({"kn": kn, "ks": kn / 2.0, "friction_deg": 30}), 0.0, [1.0; 3], ms),
+            cube(
+                json!({"kn": kn, "ks": kn / 2.0, "friction_deg": 30}),
+                0.0,
+                [1.0; 3],
+                ms,
+            ),
             true,
             kn == 1e10,
             true,
@@ -274,7 +302,12 @@ pub fn scenes(cfg: &StabilityConfig) -> Vec<StabScene> {
     add(
         "slab_face",
         "1×1×0.01 m slab lying on its face",
-        cube(json!({"kn": 1e10, "ks": 5e9, "friction_deg": 30}), 0.0, [1.0, 1.0, 0.01], ms),
+        cube(
+            json!({"kn": 1e10, "ks": 5e9, "friction_deg": 30}),
+            0.0,
+            [1.0, 1.0, 0.01],
+            ms,
+        ),
         true,
         false,
         true,
@@ -283,7 +316,12 @@ pub fn scenes(cfg: &StabilityConfig) -> Vec<StabScene> {
     add(
         "slab_edge",
         "1 m × 1 m × 5 mm slab standing on its 1 m × 5 mm edge",
-        cube(json!({"kn": 1e10, "ks": 5e9, "friction_deg": 30}), 0.0, [1.0, 0.005, 1.0], ms),
+        cube(
+            json!({"kn": 1e10, "ks": 5e9, "friction_deg": 30}),
+            0.0,
+            [1.0, 0.005, 1.0],
+            ms,
+        ),
         true,
         false,
         true,
@@ -313,7 +351,12 @@ pub fn scenes(cfg: &StabilityConfig) -> Vec<StabScene> {
     add(
         "phi_0",
         "1 m cube on 30°, φ = 0",
-        cube(json!({"kn": 1e10, "ks": 5e9, "friction_deg": 0}), 30.0, [1.0; 3], ms),
+        cube(
+            json!({"kn": 1e10, "ks": 5e9, "friction_deg": 0}),
+            30.0,
+            [1.0; 3],
+            ms,
+        ),
         true,
         false,
         true,
@@ -322,7 +365,12 @@ pub fn scenes(cfg: &StabilityConfig) -> Vec<StabScene> {
     add(
         "phi_89",
         "1 m cube on 30°, φ = 89°",
-        cube(json!({"kn": 1e10, "ks": 5e9, "friction_deg": 89}), 30.0, [1.0; 3], ms),
+        cube(
+            json!({"kn": 1e10, "ks": 5e9, "friction_deg": 89}),
+            30.0,
+            [1.0; 3],
+            ms,
+        ),
         true,
         false,
         true,
@@ -370,7 +418,10 @@ fn perturbed(value: &Value, seed: u64, amp: f64) -> Value {
                     .as_array()
                     .map(|a| a.iter().filter_map(Value::as_f64).collect())
                     .unwrap_or_else(|| vec![0.0; 3]);
-                let new: Vec<f64> = old.iter().map(|x| x + amp * rng.random_range(-1.0..1.0)).collect();
+                let new: Vec<f64> = old
+                    .iter()
+                    .map(|x| x + amp * rng.random_range(-1.0..1.0))
+                    .collect();
                 b[key] = json!(new);
             };
             add("velocity", &mut rng);
@@ -385,12 +436,17 @@ fn trial(sc: &StabScene, crit: f64, ratio: f64, steps: u64) -> anyhow::Result<Tr
     // perturbation rings without opening loaded lumped points, stiff joints included.
     let g = sc.value["gravity"]
         .as_array()
-        .map(|a| a.iter().filter_map(Value::as_f64).map(|x| x * x).sum::<f64>().sqrt())
+        .map(|a| {
+            a.iter()
+                .filter_map(Value::as_f64)
+                .map(|x| x * x)
+                .sum::<f64>()
+                .sqrt()
+        })
         .unwrap_or(9.81);
     let mut v = perturbed(&sc.value, 7, 0.01 * g * crit);
     let dt = ratio * crit;
-    v["control"] =
-        json!({"duration": dt * steps as f64 * (1.0 + 1e-9), "max_steps": steps, "dt": dt, "record_every": 10});
+    v["control"] = json!({"duration": dt * steps as f64 * (1.0 + 1e-9), "max_steps": steps, "dt": dt, "record_every": 10});
     let scene = scene_of(&v)?;
     let r = run_scene(&scene, sc.threads, &mut NoObserver)?;
     Ok(Trial {
@@ -407,7 +463,8 @@ fn trial(sc: &StabScene, crit: f64, ratio: f64, steps: u64) -> anyhow::Result<Tr
 pub fn run_one(sc: &StabScene, cfg: &StabilityConfig) -> anyhow::Result<SceneReport> {
     let scene = scene_of(&sc.value)?;
     let t0 = Instant::now();
-    let r: ResultDoc = run_scene(&scene, sc.threads, &mut NoObserver).with_context(|| format!("scene {}", sc.name))?;
+    let r: ResultDoc = run_scene(&scene, sc.threads, &mut NoObserver)
+        .with_context(|| format!("scene {}", sc.name))?;
     let wall = t0.elapsed().as_secs_f64();
     let finite = r.is_finite();
     let kn = r.joints.get("default").map(|j| j.kn).unwrap_or(0.0);
@@ -461,7 +518,9 @@ pub fn run_one(sc: &StabScene, cfg: &StabilityConfig) -> anyhow::Result<SceneRep
         }
     }
     let conservative = match (r.critical_dt, measured) {
-        (Some(c), Some(m)) => Some(c <= m * (1.0 + 1e-12) && exact_critical_dt.is_none_or(|e| c <= e * (1.0 + 1e-12))),
+        (Some(c), Some(m)) => {
+            Some(c <= m * (1.0 + 1e-12) && exact_critical_dt.is_none_or(|e| c <= e * (1.0 + 1e-12)))
+        }
         _ => None,
     };
     let rep = SceneReport {
@@ -520,7 +579,16 @@ pub fn energy_grid(cfg: &StabilityConfig) -> anyhow::Result<Vec<EnergyReport>> {
         let t0 = Instant::now();
         for step in 0..=steps {
             let check = step % every == 0 || step == steps;
-            stepper.forces_and_kick(&mut built.model, step == 0, StepMode { save: check, energy: check, track: check, drift: false });
+            stepper.forces_and_kick(
+                &mut built.model,
+                step == 0,
+                StepMode {
+                    save: check,
+                    energy: check,
+                    track: check,
+                    drift: false,
+                },
+            );
             if check {
                 let m = &built.model;
                 let b = &m.blocks;
@@ -551,7 +619,8 @@ pub fn energy_grid(cfg: &StabilityConfig) -> anyhow::Result<Vec<EnergyReport>> {
         let mut wall = t0.elapsed().as_secs_f64();
         let lps = built.model.n_lps();
         let blocks = built.model.blocks.n_free;
-        let (mut outcome, mut reason, mut finite) = ("—".to_string(), "(balance run only)".to_string(), true);
+        let (mut outcome, mut reason, mut finite) =
+            ("—".to_string(), "(balance run only)".to_string(), true);
         if k == 0 {
             let t1 = Instant::now();
             let r = run_scene(&scene, None, &mut NoObserver)?;
@@ -593,7 +662,11 @@ pub fn run_stability(cfg: &StabilityConfig) -> anyhow::Result<StabilityReport> {
         out.push(run_one(&sc, cfg)?);
     }
     let energy = energy_grid(cfg)?;
-    Ok(StabilityReport { scenes: out, energy, wall_seconds: t0.elapsed().as_secs_f64() })
+    Ok(StabilityReport {
+        scenes: out,
+        energy,
+        wall_seconds: t0.elapsed().as_secs_f64(),
+    })
 }
 
 fn opt(x: Option<f64>) -> String {
@@ -635,8 +708,16 @@ pub fn markdown(rep: &StabilityReport) -> String {
                     None => "—".into(),
                 },
                 r.outcome.clone(),
-                if r.bounded { "yes".into() } else { "**no**".into() },
-                if r.finite { "none".into() } else { "**NaN/inf**".into() },
+                if r.bounded {
+                    "yes".into()
+                } else {
+                    "**no**".into()
+                },
+                if r.finite {
+                    "none".into()
+                } else {
+                    "**NaN/inf**".into()
+                },
             ]
         })
         .collect();
@@ -672,8 +753,21 @@ pub fn markdown(rep: &StabilityReport) -> String {
             ]
         })
         .collect();
-    s.push_str(&md_table(&["scene", "steps", "peak kinetic energy, J", "stop reason", "wall, s"], &rows));
-    for r in rep.scenes.iter().filter(|r| r.scene == "cube" || r.scene.starts_with("grid")) {
+    s.push_str(&md_table(
+        &[
+            "scene",
+            "steps",
+            "peak kinetic energy, J",
+            "stop reason",
+            "wall, s",
+        ],
+        &rows,
+    ));
+    for r in rep
+        .scenes
+        .iter()
+        .filter(|r| r.scene == "cube" || r.scene.starts_with("grid"))
+    {
         s.push_str(&format!("\n## Fixed dt on `{}`: {}\n\n", r.scene, r.what));
         let rows: Vec<Vec<String>> = r
             .trials
@@ -684,13 +778,24 @@ pub fn markdown(rep: &StabilityReport) -> String {
                     sci(t.dt),
                     t.outcome.clone(),
                     t.steps.to_string(),
-                    if t.finite { "yes".into() } else { "**no**".into() },
+                    if t.finite {
+                        "yes".into()
+                    } else {
+                        "**no**".into()
+                    },
                     t.stop_reason.clone(),
                 ]
             })
             .collect();
         s.push_str(&md_table(
-            &["dt / reported critical_dt", "dt, s", "outcome", "steps", "finite", "stop reason"],
+            &[
+                "dt / reported critical_dt",
+                "dt, s",
+                "outcome",
+                "steps",
+                "finite",
+                "stop reason",
+            ],
             &rows,
         ));
     }
@@ -716,7 +821,11 @@ pub fn markdown(rep: &StabilityReport) -> String {
                 format!("{:.3e}", e.max_balance_drift),
                 format!("{:.4}", e.dissipated_ratio),
                 format!("{}: {}", e.outcome, e.stop_reason),
-                if e.finite { "yes".into() } else { "**no**".into() },
+                if e.finite {
+                    "yes".into()
+                } else {
+                    "**no**".into()
+                },
                 format!("{:.2}", e.wall_seconds),
             ]
         })
@@ -740,13 +849,19 @@ pub fn markdown(rep: &StabilityReport) -> String {
 
 /// `slopedem bench stability`.
 pub fn bench_stability(args: &super::StabilityArgs) -> anyhow::Result<()> {
-    let mut cfg = if args.quick { StabilityConfig::reduced() } else { StabilityConfig::full() };
+    let mut cfg = if args.quick {
+        StabilityConfig::reduced()
+    } else {
+        StabilityConfig::full()
+    };
     cfg.print = true;
     let rep = run_stability(&cfg)?;
     std::fs::create_dir_all(&args.out_dir)?;
     let md = args.out_dir.join("stability.md");
     std::fs::write(&md, markdown(&rep)).with_context(|| format!("writing {}", md.display()))?;
-    print_line(&json!({"bench": "stability", "wall_seconds": rep.wall_seconds, "cores": cores(), "markdown": md}));
+    print_line(
+        &json!({"bench": "stability", "wall_seconds": rep.wall_seconds, "cores": cores(), "markdown": md}),
+    );
     Ok(())
 }
 

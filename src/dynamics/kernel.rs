@@ -188,7 +188,11 @@ macro_rules! lane_group {
         fsy = fsy.mul(sc);
         fsz = fsz.mul(sc);
         // A closed LP never pulls harder than its tensile strength (round-off gaps included).
-        let fn_eff = if COH { fn_el.max(zero.sub(ten)).mul(keep) } else { fn_el.mul(keep) };
+        let fn_eff = if COH {
+            fn_el.max(zero.sub(ten)).mul(keep)
+        } else {
+            fn_el.mul(keep)
+        };
         let (mut fx, mut fy, mut fz) = (
             nx.mul(fn_eff).add(fsx),
             ny.mul(fn_eff).add(fsy),

@@ -594,7 +594,10 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
                 .as_ref()
                 .unwrap_or_else(|| panic!("{name}: the result has no kinematics"));
             for (mode, want) in p {
-                assert_eq!(&k["possible"][mode], want, "{name}: kinematics.possible.{mode}");
+                assert_eq!(
+                    &k["possible"][mode], want,
+                    "{name}: kinematics.possible.{mode}"
+                );
             }
         }
         // Failure mechanism: the block's displacement points along trend/plunge.

@@ -262,9 +262,22 @@ fn planar_block_strength_reduction_factor_is_the_limit_equilibrium_factor() {
     assert_eq!(r.fos.as_ref().unwrap().mechanism.len(), 1);
     // The result's kinematic report: the limit equilibrium of the generated block is the
     // same formula, and the two factors agree, so no warning compares them.
-    let k = r.kinematics.as_ref().expect("kinematics beside fos in the result");
-    assert_eq!(*k, kinematics(&parse_scene(&v.to_string()).unwrap()).unwrap());
-    assert!(!r.diagnostics.warnings.iter().any(|w| w.contains("limit equilibrium gives")), "{:?}", r.diagnostics.warnings);
+    let k = r
+        .kinematics
+        .as_ref()
+        .expect("kinematics beside fos in the result");
+    assert_eq!(
+        *k,
+        kinematics(&parse_scene(&v.to_string()).unwrap()).unwrap()
+    );
+    assert!(
+        !r.diagnostics
+            .warnings
+            .iter()
+            .any(|w| w.contains("limit equilibrium gives")),
+        "{:?}",
+        r.diagnostics.warnings
+    );
     let kf = k["summary"]["min_factor"]["factor"].as_f64().unwrap();
     assert!((kf - le).abs() < 1e-9 * le, "{kf} vs {le}");
     assert_eq!(k["summary"]["min_factor"]["mode"], "planar");
@@ -303,7 +316,10 @@ fn wedge_strength_reduction_factor_is_hoek_bray_and_it_slides_along_the_intersec
     // failure threshold.
     let shown = &fos.trials[fos.shown_trial as usize - 1];
     assert_eq!(shown.verdict, "failed");
-    assert!(shown.factor >= fos.bracket[1] && shown.max_displacement > 0.01, "{shown:?}");
+    assert!(
+        shown.factor >= fos.bracket[1] && shown.max_displacement > 0.01,
+        "{shown:?}"
+    );
     let w = r.blocks.iter().find(|b| b.id == fos.mechanism[0]).unwrap();
     let off = angle_to(w.displacement, trend, plunge);
     println!(
@@ -313,7 +329,10 @@ fn wedge_strength_reduction_factor_is_hoek_bray_and_it_slides_along_the_intersec
     assert!(norm(w.displacement) > 0.005);
     assert!(off < 2.0, "{off} deg off the line of intersection");
     // The result's kinematic report finds the same wedge with the same factor.
-    let k = r.kinematics.as_ref().expect("kinematics beside fos in the result");
+    let k = r
+        .kinematics
+        .as_ref()
+        .expect("kinematics beside fos in the result");
     let blk = &k["blocks"][0];
     assert_eq!(blk["mode"], "wedge");
     assert_eq!(blk["blocks"][0], json!(w.id));

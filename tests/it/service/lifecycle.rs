@@ -342,7 +342,10 @@ async fn slope_scenes_run_through_the_service_with_kinematics_and_fos() {
     assert_eq!(result.status, 200, "{}", result.text);
     let doc: ResultDoc = serde_json::from_str(&result.text).expect("a result document");
     let expected = in_process(wedge);
-    let (f, e) = (doc.fos.as_ref().expect("fos"), expected.fos.as_ref().unwrap());
+    let (f, e) = (
+        doc.fos.as_ref().expect("fos"),
+        expected.fos.as_ref().unwrap(),
+    );
     assert_eq!(f.factor.to_bits(), e.factor.to_bits());
     assert!(f.factor > 1.0);
     assert_eq!(doc.kinematics, expected.kinematics);
@@ -369,7 +372,10 @@ async fn slope_scenes_run_through_the_service_with_kinematics_and_fos() {
     assert_eq!(blocks.json["blocks"].as_array().unwrap().len(), n);
     println!(
         "10k slope via the service: {n} blocks, {} contacts, {} LPs, set-up {:.2} s, run {:.2} s",
-        doc.diagnostics.contacts, doc.diagnostics.lumped_points, doc.diagnostics.setup_seconds, doc.wall_seconds
+        doc.diagnostics.contacts,
+        doc.diagnostics.lumped_points,
+        doc.diagnostics.setup_seconds,
+        doc.wall_seconds
     );
     server.shutdown();
 }

@@ -167,10 +167,23 @@ async fn after_kill_9_the_next_server_finishes_the_job_with_clean_history() {
 #[test]
 fn bench_http_prints_one_json_line_with_rates_and_store_timings() {
     let out = Command::new(env!("CARGO_BIN_EXE_slopedem"))
-        .args(["bench", "http", "--requests", "200", "--concurrency", "4", "--energy-records", "20000"])
+        .args([
+            "bench",
+            "http",
+            "--requests",
+            "200",
+            "--concurrency",
+            "4",
+            "--energy-records",
+            "20000",
+        ])
         .output()
         .expect("slopedem bench http");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let line: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON line");
     assert_eq!(line["bench"], "http");
     assert!(line["cores"].as_u64().unwrap() >= 1);
