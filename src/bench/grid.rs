@@ -1,7 +1,7 @@
 //! `slopedem bench grid` (contract section 3): an A×B×C grid of unit cubes on a fixed base,
 //! set-up timed apart from the steps, one JSON line out.
 
-use super::{peak_rss_bytes, GridArgs};
+use super::{peak_rss_bytes, rss_bytes, GridArgs};
 use crate::analysis::{dynamic, NoObserver, RunOptions};
 use crate::scene::{
     BlockSpec, BoxSpec, ContactsSpec, Control, Damping, JointSpec, Material, Scene, Stop,
@@ -110,6 +110,8 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
         let contacts = p.built.model.n_contacts();
         let lps = p.built.model.n_lps();
         let plan = p.built.plan;
+        let (model_blocks, model_contacts, model_lps) = p.built.model.heap_bytes();
+        let rss_after_setup = rss_bytes();
         let t1 = Instant::now();
         let run = dynamic::step_loop(
             &scene,
@@ -139,6 +141,9 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
             "ns_per_lp_step": step_seconds * 1e9 / (steps.max(1) as f64 * lps.max(1) as f64),
             "ns_per_block_step": step_seconds * 1e9 / (steps.max(1) as f64 * blocks.max(1) as f64),
             "peak_rss_bytes": peak_rss_bytes(),
+            "rss_after_setup_bytes": rss_after_setup,
+            "model_bytes": { "blocks": model_blocks, "contacts": model_contacts, "lumped_points": model_lps,
+                             "total": model_blocks + model_contacts + model_lps },
             "state_hash": state_hash(&run.built.model),
             "outcome": run.end.outcome.as_str(),
         }))

@@ -102,10 +102,20 @@ pub fn main(args: BenchArgs) -> anyhow::Result<()> {
 
 /// Peak resident set size of this process (VmHWM), bytes; 0 where /proc is unavailable.
 pub fn peak_rss_bytes() -> u64 {
+    proc_status_kb("VmHWM:")
+}
+
+/// Current resident set size of this process (VmRSS), bytes; 0 where /proc is unavailable.
+pub fn rss_bytes() -> u64 {
+    proc_status_kb("VmRSS:")
+}
+
+/// A `/proc/self/status` field given in kB, as bytes.
+fn proc_status_kb(key: &str) -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
-            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| {
+            s.lines().find(|l| l.starts_with(key)).and_then(|l| {
                 l.split_whitespace()
                     .nth(1)
                     .and_then(|k| k.parse::<u64>().ok())

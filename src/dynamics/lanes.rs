@@ -42,6 +42,12 @@ impl P4 {
     pub(crate) unsafe fn to_array(self) -> [f64; 4] {
         self.0
     }
+    /// The lane sums of four vectors, each as (x0 + x1) + (x2 + x3): `[Σa, Σb, Σc, Σd]`.
+    #[inline(always)]
+    pub(crate) unsafe fn reduce4(a: Self, b: Self, c: Self, d: Self) -> [f64; 4] {
+        let s = |x: [f64; 4]| (x[0] + x[1]) + (x[2] + x[3]);
+        [s(a.0), s(b.0), s(c.0), s(d.0)]
+    }
     p4_binop!(add, +);
     p4_binop!(sub, -);
     p4_binop!(mul, *);
@@ -140,6 +146,17 @@ mod avx {
             assert!(i + 4 <= v.len(), "lane group in bounds");
             // SAFETY: in bounds (checked); unaligned store.
             unsafe { _mm256_storeu_pd(v.as_mut_ptr().add(i), self.0) }
+        }
+        /// The lane sums of four vectors, each as (x0 + x1) + (x2 + x3), like [`super::P4`]'s.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub(crate) unsafe fn reduce4(a: Self, b: Self, c: Self, d: Self) -> [f64; 4] {
+            // [a0+a1, b0+b1, a2+a3, b2+b3] and [c0+c1, d0+d1, c2+c3, d2+d3].
+            let t0 = _mm256_hadd_pd(a.0, b.0);
+            let t1 = _mm256_hadd_pd(c.0, d.0);
+            let lo = _mm256_permute2f128_pd::<0x20>(t0, t1);
+            let hi = _mm256_permute2f128_pd::<0x31>(t0, t1);
+            F4(_mm256_add_pd(lo, hi)).to_array()
         }
         #[inline]
         #[target_feature(enable = "avx2")]

@@ -204,4 +204,58 @@ impl Model {
     pub fn n_lps(&self) -> usize {
         self.lps.n_real
     }
+
+    /// Heap bytes held by the model's arrays, as `(blocks, contacts, lumped points)`: what the
+    /// step loop keeps resident (reported by `slopedem bench grid`).
+    pub fn heap_bytes(&self) -> (usize, usize, usize) {
+        fn v<T>(x: &Vec<T>) -> usize {
+            x.capacity() * std::mem::size_of::<T>()
+        }
+        let b = &self.blocks;
+        let blocks = v(&b.mass)
+            + v(&b.inv_mass)
+            + v(&b.inertia)
+            + v(&b.inv_inertia)
+            + v(&b.rotor_ref)
+            + v(&b.pos)
+            + v(&b.vel)
+            + v(&b.quat)
+            + v(&b.rot)
+            + v(&b.ang_mom)
+            + v(&b.omega)
+            + v(&b.pos0)
+            + v(&b.quat0)
+            + v(&b.gather_start)
+            + v(&b.gather)
+            + v(&b.vel_prev)
+            + v(&b.ang_mom_prev)
+            + v(&b.kinetic)
+            + v(&b.sliding)
+            + v(&self.mass_damping);
+        let c = &self.contacts;
+        let contacts = v(&c.a)
+            + v(&c.b)
+            + v(&c.normal)
+            + v(&c.tan_phi)
+            + v(&c.loaded_gap)
+            + v(&c.lp_start)
+            + v(&c.force)
+            + v(&c.moment_a)
+            + v(&c.moment_b)
+            + v(&c.slipping)
+            + v(&c.joint)
+            + v(&c.elastic)
+            + v(&c.dissipated);
+        let l = &self.lps;
+        let lps = (0..3)
+            .map(|k| v(&l.ra[k]) + v(&l.rb[k]) + v(&l.shear[k]))
+            .sum::<usize>()
+            + v(&l.kn)
+            + v(&l.ks)
+            + v(&l.cohesion)
+            + v(&l.tension)
+            + v(&l.cn)
+            + v(&l.cs);
+        (blocks, contacts, lps)
+    }
 }
