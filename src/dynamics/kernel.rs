@@ -85,7 +85,7 @@ pub(crate) fn has_avx2() -> bool {
 /// (global) / `j` (chunk-local), writes their new state, and adds their force and moments to
 /// the contact's sums. `$V`/`$M` are the lane and mask types.
 macro_rules! lane_group {
-    ($V:ident, $M:ident, $x:ident, $g:ident, $l:ident, $j:ident, $sums:ident, $acc:ident,
+    ($V:ident, $M:ident, $x:ident, $g:ident, $l:ident, $j:ident, $sums:ident,
      $sx:ident, $sy:ident, $sz:ident, $cohesion:ident, $tension:ident) => {{
         let ctx = $x;
         let g = &$g;
@@ -245,18 +245,15 @@ macro_rules! lane_group {
             aaz.mul(fx).sub(aax.mul(fz)),
             aax.mul(fy).sub(aay.mul(fx)),
         );
-        // Lane-wise sums over the contact's groups, reduced across lanes once per contact.
-        $acc[0] = $acc[0].add(fx);
-        $acc[1] = $acc[1].add(fy);
-        $acc[2] = $acc[2].add(fz);
-        $acc[3] = $acc[3].add(dw);
+        // The group's lane sums, four at a time (hadd/permute), added to the contact's.
+        let r = $V::reduce4(fx, fy, fz, dw);
+        $sums.f = add($sums.f, [r[0], r[1], r[2]]);
+        $sums.diss += r[3];
         if ROT {
-            $acc[4] = $acc[4].add(mbx);
-            $acc[5] = $acc[5].add(mby);
-            $acc[6] = $acc[6].add(mbz);
-            $acc[7] = $acc[7].add(max_);
-            $acc[8] = $acc[8].add(may);
-            $acc[9] = $acc[9].add(maz);
+            let r1 = $V::reduce4(mbx, mby, mbz, max_);
+            let r2 = $V::reduce4(may, maz, zero, zero);
+            $sums.mb = add($sums.mb, [r1[0], r1[1], r1[2]]);
+            $sums.ma = sub($sums.ma, [r1[3], r2[0], r2[1]]);
         }
         if TRACK {
             let (knl, ksl, delta, fn_eff) = (
@@ -296,10 +293,13 @@ struct ContactFrame {
     gap_min: f64,
 }
 
-/// Per-contact tallies over its LPs on tracking steps (forces and moments are summed in
-/// lanes, see `chunk_body`).
+/// Per-contact sums over its LPs.
 #[derive(Default)]
 struct Sums {
+    f: [f64; 3],
+    ma: [f64; 3],
+    mb: [f64; 3],
+    diss: f64,
     elastic: f64,
     loaded: u32,
     slipping: u32,
@@ -348,26 +348,19 @@ macro_rules! chunk_body {
                 gap_min: x.loaded_gap[ci],
             };
             let mut sums = Sums::default();
-            // Lane sums: force on b (3), slip work, moment on b about its centroid (3), moment of
-            // the forces on b about a's centroid (3).
-            let mut acc = [$V::splat(0.0); 10];
             let mut l = x.lp_start[ci] as usize;
             while l < x.lp_start[ci + 1] as usize {
                 let j = l - l0;
-                lane_group!($V, $M, x, g, l, j, sums, acc, sx, sy, sz, cohesion, tension);
+                lane_group!($V, $M, x, g, l, j, sums, sx, sy, sz, cohesion, tension);
                 l += LANES;
             }
             let o = ci - c0;
-            let r = $V::reduce4(acc[0], acc[1], acc[2], acc[3]);
-            force[o] = [r[0], r[1], r[2]];
+            force[o] = sums.f;
             if ROT {
-                let r1 = $V::reduce4(acc[4], acc[5], acc[6], acc[7]);
-                let r2 = $V::reduce4(acc[8], acc[9], acc[0], acc[0]);
-                moment_b[o] = [r1[0], r1[1], r1[2]];
-                // The forces on a are the opposite of those on b.
-                moment_a[o] = [-r1[3], -r2[0], -r2[1]];
+                moment_a[o] = sums.ma;
+                moment_b[o] = sums.mb;
             }
-            dissipated[o] += r[3];
+            dissipated[o] += sums.diss;
             if TRACK {
                 slipping[o] = (sums.loaded > 0 && sums.slipping == sums.loaded) as u8;
                 elastic[o] = sums.elastic;
