@@ -650,7 +650,7 @@ components:
         shown_trial:
           type: integer
           minimum: 1
-          description: "The trial (as ?trial=N) that the result's energy, blocks and mechanism describe: the failed trial nearest above the factor in which a block moved beyond failure_displacement, else the failed trial just above the factor, else the most reduced stable one."
+          description: "The trial (as ?trial=N) that the result's energy, blocks and mechanism describe, at a factor just above the reported one: the failed trial nearest above it in which a block moved beyond failure_displacement, when within one tolerance of the bracket's upper end, else the failed trial at the upper end, else the most reduced stable one."
 
     ResultSummary:
       description: The result document without `energy` and `blocks`.

@@ -177,9 +177,10 @@ pub struct FosReport {
     /// `energy` and `blocks` describe (the mechanism).
     pub mechanism: Vec<String>,
     /// The trial (1-based, as `?trial=N` of the energy route) that `energy`, `blocks` and
-    /// `mechanism` describe: the failed trial nearest above the factor in which a block moved
-    /// beyond the threshold, else the failed trial just above the factor, else (no trial
-    /// failed) the most reduced stable one.
+    /// `mechanism` describe, at a factor just above the reported one: the failed trial nearest
+    /// above it in which a block moved beyond the threshold, when that is within one
+    /// `tolerance` of the bracket's upper end, else the failed trial at the upper end, else (no
+    /// trial failed) the most reduced stable one.
     #[serde(default)]
     pub shown_trial: u32,
 }

@@ -259,11 +259,15 @@ pub fn run_fos(
         (true, false) => spec.max,
         _ => spec.min,
     };
-    // The result describes the mechanism: the failed trial nearest above the factor in which a
-    // block moved beyond the threshold, else the failed trial just above the factor; when no
-    // trial failed, the most reduced stable one.
-    let (shown_trial, shown) = moved_run
-        .map(|(_, i, r)| (i, r))
+    // The result describes the failure mechanism at a factor just above the reported one (the
+    // contract): the failed trial nearest above it in which a block moved beyond the threshold,
+    // when that is within one `tolerance` of the bracket's upper end (the trial right at the
+    // upper end may only creep), else the failed trial at the upper end; when no trial failed,
+    // the most reduced stable one.
+    let developed = moved_run
+        .filter(|(f, _, _)| *f <= hi + spec.tolerance)
+        .map(|(_, i, r)| (i, r));
+    let (shown_trial, shown) = developed
         .or(hi_run)
         .or(lo_run)
         .expect("at least one trial ran");
