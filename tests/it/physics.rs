@@ -622,32 +622,26 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
 
 #[test]
 fn the_portable_and_the_simd_kernel_give_the_same_bits() {
-    // `slopedem bench grid` prints a hash of every free block's final state; the portable
-    // lanes are forced by SLOPEDEM_PORTABLE_KERNEL (on a CPU without AVX2 both runs are
-    // portable and the test still holds).
-    let hash = |portable: bool, full: bool| -> String {
+    // The toppling slope rotates and slides 44 blocks on many faces (rounding of every kernel
+    // operation matters there; a grid settling straight down would hide it). The portable
+    // lanes are forced by SLOPEDEM_PORTABLE_KERNEL; on a CPU without AVX2 and FMA both runs
+    // are portable and the test still holds.
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/toppling-slope.json");
+    let run = |portable: bool| -> Value {
         let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem"));
-        cmd.args([
-            "bench", "grid", "--nx", "6", "--ny", "6", "--nz", "6", "--steps", "300",
-        ]);
-        if full {
-            cmd.arg("--full-plan");
-        }
+        cmd.args(["run", scene]);
         if portable {
             cmd.env("SLOPEDEM_PORTABLE_KERNEL", "1");
         } else {
             cmd.env_remove("SLOPEDEM_PORTABLE_KERNEL");
         }
-        let out = cmd.output().expect("slopedem bench grid");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let line: Value = serde_json::from_slice(&out.stdout).expect("one JSON line");
-        line["state_hash"].as_str().expect("state_hash").to_string()
+        let out = cmd.output().expect("slopedem run");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).expect("a result document")
     };
-    for full in [false, true] {
-        assert_eq!(hash(false, full), hash(true, full), "full plan: {full}");
+    let (simd, portable) = (run(false), run(true));
+    assert!(simd["steps"].as_u64().unwrap() > 1000);
+    for key in ["steps", "time", "energy", "blocks", "outcome"] {
+        assert_eq!(simd[key], portable[key], "{key}");
     }
 }
