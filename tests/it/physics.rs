@@ -636,7 +636,11 @@ fn the_portable_and_the_simd_kernel_give_the_same_bits() {
             cmd.env_remove("SLOPEDEM_PORTABLE_KERNEL");
         }
         let out = cmd.output().expect("slopedem run");
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         serde_json::from_slice(&out.stdout).expect("a result document")
     };
     let (simd, portable) = (run(false), run(true));
