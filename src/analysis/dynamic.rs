@@ -212,8 +212,8 @@ pub fn step_loop(
     let mut peak = 0.0f64;
     let mut in_play = 0.0f64;
     let mut prev_record_ek: Option<f64> = None;
-    // Trials: (step, largest displacement) where the blocks came to rest while flagged.
-    let mut hold: Option<(u64, f64)> = None;
+    // Trials: the step where the blocks came to rest while flagged, and where they stood.
+    let mut hold: Option<(u64, Vec<[f64; 3]>)> = None;
     let mut last_kinetic = ek0;
     let mut end: Option<RunEnd> = None;
     let mut n = 0u64;
@@ -302,14 +302,24 @@ pub fn step_loop(
                         let settled = if count == 0 {
                             Some(String::from("with no block flagged"))
                         } else {
-                            let (n0, d0) = *hold.get_or_insert((n, max_disp));
-                            let creep = max_disp - d0;
-                            (n >= 2 * n0 && creep <= HOLD_CREEP * ts.failure_displacement).then(|| {
-                                format!(
-                                    "with {count} block(s) at their strength limit that moved {creep:.2e} m over the last {} steps",
+                            // Every block's creep from where it stood when the window opened.
+                            let (n0, at) = hold.get_or_insert_with(|| {
+                                (n, built.model.blocks.pos[..n_free].to_vec())
+                            });
+                            let n0 = *n0;
+                            let creep = max_displacement(&built.model, at);
+                            if n < 2 * n0.max(1) {
+                                None
+                            } else if creep <= HOLD_CREEP * ts.failure_displacement {
+                                Some(format!(
+                                    "with {count} block(s) at their strength limit that moved at most {creep:.2e} m over the last {} steps",
                                     n - n0
-                                )
-                            })
+                                ))
+                            } else {
+                                // Still creeping: watch a new window from here.
+                                hold = None;
+                                None
+                            }
                         };
                         if let Some(how) = settled {
                             end = Some(RunEnd {
@@ -452,13 +462,16 @@ pub fn step_loop(
 }
 
 /// Largest distance of a free block from its reference position, m.
+/// Distance of free block `i` (model order) from `reference[i]`, m.
+pub(crate) fn displacement(m: &Model, reference: &[[f64; 3]], i: usize) -> f64 {
+    let d = v3::sub(m.blocks.pos[i], reference[i]);
+    v3::dot(d, d).sqrt()
+}
+
+/// Largest [`displacement`] of any free block, m.
 fn max_displacement(m: &Model, reference: &[[f64; 3]]) -> f64 {
-    let b = &m.blocks;
-    (0..b.n_free)
-        .map(|i| {
-            let d = v3::sub(b.pos[i], reference[i]);
-            v3::dot(d, d).sqrt()
-        })
+    (0..m.blocks.n_free)
+        .map(|i| displacement(m, reference, i))
         .fold(0.0, f64::max)
 }
 

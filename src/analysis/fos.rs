@@ -17,7 +17,7 @@
 //! the least-loaded lumped points fail first and the factor measures progressive failure
 //! instead. The dynamic analysis keeps the contract's rule.
 
-use super::dynamic::{prepare, result_document, step_loop, Run, Stage, TrialStop};
+use super::dynamic::{displacement, prepare, result_document, step_loop, Run, Stage, TrialStop};
 use super::{Control, Observer, Progress, RunError, RunOptions};
 use crate::dynamics::StrengthLoss;
 use crate::result::{EnergyRecord, FosReport, FosTrial, ResultDoc};
@@ -155,7 +155,7 @@ pub fn run_fos(
     let mut hi = spec.max; // failed side
     let mut lo_known = false;
     let mut hi_known = false;
-    // The failed trial just above the factor, unless it is also the one below.
+    // The failed trial at the bracket's upper end (None when that trial is `moved_run`).
     let mut hi_run: Option<(u32, Run)> = None;
     // The failed trial with the smallest factor in which a block moved beyond the threshold
     // (the developed mechanism: a trial barely above the factor may only creep).
@@ -206,7 +206,7 @@ pub fn run_fos(
             } = r;
             recorded.replay(observer);
             let f = summary.factor;
-            if summary.verdict == "stable" {
+            if !run.end.failed {
                 if f >= lo || !lo_known {
                     lo = f;
                     lo_known = true;
@@ -272,11 +272,10 @@ pub fn run_fos(
         .or(lo_run)
         .expect("at least one trial ran");
     let mechanism: Vec<String> = {
-        let b = &shown.built.model.blocks;
+        let m = &shown.built.model;
         (0..n_free)
             .filter(|&i| {
-                let d = crate::dynamics::v3::sub(b.pos[i], reference[i]);
-                b.sliding[i] || crate::dynamics::v3::dot(d, d).sqrt() > spec.failure_displacement
+                m.blocks.sliding[i] || displacement(m, &reference, i) > spec.failure_displacement
             })
             .map(|i| shown.built.ids[shown.built.scene_of(i)].clone())
             .collect()

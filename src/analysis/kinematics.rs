@@ -654,7 +654,8 @@ fn governing_mode(faces: &[BodyFace], w: &Vec3) -> Option<(Mode, Vec<Vec<usize>>
 
     let mut best: Option<Mode> = None;
     let mut consider = |m: Option<Mode>| {
-        if let Some(m) = m {
+        // A degenerate candidate (zero area or drive) gives no factor; it must not block others.
+        if let Some(m) = m.filter(|m| m.factor.is_finite()) {
             if best.as_ref().is_none_or(|b| m.factor < b.factor) {
                 best = Some(m);
             }

@@ -130,8 +130,12 @@ fn attach_kinematics(scene: &Scene, doc: &mut ResultDoc) {
             .push(format!("kinematics: no limit-equilibrium check ({e})"));
     }
     let le = &k["summary"]["min_factor"];
-    if let (Some(f), Some(le_f)) = (doc.fos.as_ref(), le["factor"].as_f64()) {
-        let gap = (f.factor - le_f).abs() / le_f.abs().max(1e-12);
+    // Only a bracketed factor is compared: at either end of the search range it is a bound.
+    let bracketed = doc.fos.as_ref().filter(|f| f.bracket[0] < f.bracket[1]);
+    if let (Some(f), Some(le_f)) = (bracketed, le["factor"].as_f64()) {
+        // Relative to the limit-equilibrium factor; a falling body (0) against the larger.
+        let base = if le_f > 0.0 { le_f } else { f.factor.abs() };
+        let gap = (f.factor - le_f).abs() / base.max(1e-12);
         if gap > FOS_LE_DISAGREEMENT {
             let blocks: Vec<&str> = le["blocks"]
                 .as_array()
@@ -194,6 +198,13 @@ mod tests {
             w.contains(&format!("{:.3}", 1.1 * le)) && w.contains(&format!("{le:.3}")),
             "{w}"
         );
+        // A factor that is only a bound (stable even at fos.max) is not compared.
+        doc.diagnostics.warnings.clear();
+        let f = doc.fos.as_mut().unwrap();
+        f.bracket = [2.0, 2.0];
+        f.factor = 2.0;
+        attach_kinematics(&scene, &mut doc);
+        assert!(!compared(&doc), "{:?}", doc.diagnostics.warnings);
         // A dynamic run of the same slope carries the report too, with nothing to compare.
         let dynamic = run(
             &planar_slope("dynamic"),

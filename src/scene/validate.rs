@@ -392,8 +392,11 @@ fn validate_control(c: &Control) -> R {
                 "must be greater than control.fos.min",
             ));
         }
-        if f.max_trials == 0 {
-            return Err(err("control.fos.max_trials", "must be >= 1"));
+        if f.max_trials < 2 {
+            return Err(err(
+                "control.fos.max_trials",
+                "must be >= 2 (the search starts by trying control.fos.min and control.fos.max)",
+            ));
         }
         positive("control.fos.failure_displacement", f.failure_displacement)?;
     }

@@ -188,3 +188,24 @@ fn slopedem_run_writes_the_result_document() {
     assert_eq!(r.outcome.as_str(), "unconverged");
     assert!(r.blocks.iter().any(|b| b.id == "b1" && b.sliding));
 }
+
+#[test]
+fn a_factor_of_safety_search_names_its_bad_settings() {
+    let mut v = base();
+    v["control"]["analysis"] = json!("fos");
+    for (fos, path) in [
+        (json!({ "max_trials": 1 }), "control.fos.max_trials"),
+        (json!({ "min": 2.0, "max": 1.0 }), "control.fos.max"),
+        (json!({ "tolerance": 0.0 }), "control.fos.tolerance"),
+        (
+            json!({ "failure_displacement": -1.0 }),
+            "control.fos.failure_displacement",
+        ),
+    ] {
+        v["control"]["fos"] = fos.clone();
+        let (p, m) = rejected(&v);
+        assert_eq!(p, path, "{fos}: {m}");
+    }
+    v["control"]["fos"] = json!({ "max_trials": 2 });
+    parse_scene(&v.to_string()).expect("two trials are enough to try both ends");
+}
