@@ -560,47 +560,32 @@ pub fn vibration(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
             .find(|(n, _)| n == "vertical_period")
             .context("vertical mode")?;
         let decrement = |z: f64| 2.0 * PI * z / (1.0 - z * z).sqrt();
-        let v = vibration_scene(
-            vert,
-            f,
-            cfg.vibration_periods.min(10.0),
-            json!({"mass": zeta}),
-        );
-        let ((theta, lnz), r, wall) = vibration_fit(&v, vert.omega)?;
-        let delta = -lnz * 2.0 * PI / theta;
-        sink.push(record(
-            "log_decrement",
-            f,
-            0,
-            delta,
-            decrement(zeta),
-            "log decrement per period",
-            r.steps,
-            r.diagnostics.lumped_points,
-            wall,
-            r.dt,
-        ));
-        // Contact damping at the same nominal ratio.
-        let v = vibration_scene(
-            vert,
-            f,
-            cfg.vibration_periods.min(10.0),
-            json!({"contact": zeta}),
-        );
-        let ((theta, lnz), r, wall) = vibration_fit(&v, vert.omega)?;
-        let delta = -lnz * 2.0 * PI / theta;
-        sink.push(record(
-            "log_decrement_contact",
-            f,
-            0,
-            delta,
-            decrement(zeta),
-            "log decrement per period",
-            r.steps,
-            r.diagnostics.lumped_points,
-            wall,
-            r.dt,
-        ));
+        // Mass damping, then contact damping at the same nominal ratio.
+        for (case, damping) in [
+            ("log_decrement", "mass"),
+            ("log_decrement_contact", "contact"),
+        ] {
+            let v = vibration_scene(
+                vert,
+                f,
+                cfg.vibration_periods.min(10.0),
+                json!({ damping: zeta }),
+            );
+            let ((theta, lnz), r, wall) = vibration_fit(&v, vert.omega)?;
+            let delta = -lnz * 2.0 * PI / theta;
+            sink.push(record(
+                case,
+                f,
+                0,
+                delta,
+                decrement(zeta),
+                "log decrement per period",
+                r.steps,
+                r.diagnostics.lumped_points,
+                wall,
+                r.dt,
+            ));
+        }
     }
     Ok(out)
 }

@@ -1,9 +1,10 @@
 //! Cancel, wall-time limits, clean shutdown and crash recovery, against the real solver.
 
-use super::harness::{config, sliding_block_with, Client, Server, TempDb, SLIDING_BLOCK};
+use super::harness::{
+    config, in_process, sliding_block_with, Client, Server, TempDb, SLIDING_BLOCK,
+};
 use serde_json::json;
-use slopedem::analysis::{run, NoObserver, RunOptions};
-use slopedem::result::{EnergyRecord, ResultDoc};
+use slopedem::result::EnergyRecord;
 use std::time::{Duration, Instant};
 
 /// The sliding block, running until stopped (about a day of simulated time).
@@ -11,19 +12,6 @@ pub fn endless_scene() -> String {
     sliding_block_with(
         json!({"duration": 1.0e5, "max_steps": 1_000_000_000_000u64, "record_every": 50}),
     )
-}
-
-fn in_process(scene: &str) -> ResultDoc {
-    let scene = slopedem::scene::parse_scene(scene).expect("scene parses");
-    run(
-        &scene,
-        &RunOptions {
-            threads: Some(1),
-            max_wall_seconds: None,
-        },
-        &mut NoObserver,
-    )
-    .expect("run")
 }
 
 /// The sliding block with `max_steps` chosen so that the run takes about `seconds` here.

@@ -427,3 +427,17 @@ impl Client {
         }
     }
 }
+
+/// The scene run in-process on one thread: what the service must reproduce bit for bit.
+pub fn in_process(scene: &str) -> slopedem::result::ResultDoc {
+    let scene = slopedem::scene::parse_scene(scene).expect("scene parses");
+    slopedem::analysis::run(
+        &scene,
+        &slopedem::analysis::RunOptions {
+            threads: Some(1),
+            max_wall_seconds: None,
+        },
+        &mut slopedem::analysis::NoObserver,
+    )
+    .expect("run")
+}

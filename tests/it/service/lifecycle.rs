@@ -1,24 +1,13 @@
 //! The whole life of a job with the sliding block: submit, poll, read every result route, and
 //! compare with the solver run in-process (bit for bit) and with the analytic ½·a·t².
 
-use super::harness::{config, Client, Server, TempDb, SLIDING_BLOCK, SLIDING_BLOCK_EXPECT};
+use super::harness::{
+    config, in_process, Client, Server, TempDb, SLIDING_BLOCK, SLIDING_BLOCK_EXPECT,
+};
 use serde_json::Value;
-use slopedem::analysis::{run, NoObserver, RunOptions};
+use slopedem::analysis::{run, RunOptions};
 use slopedem::result::{EnergyRecord, ResultDoc};
 use std::time::Duration;
-
-fn in_process(scene: &str) -> ResultDoc {
-    let scene = slopedem::scene::parse_scene(scene).expect("scene parses");
-    run(
-        &scene,
-        &RunOptions {
-            threads: Some(1),
-            max_wall_seconds: None,
-        },
-        &mut NoObserver,
-    )
-    .expect("run")
-}
 
 fn bits(v: &Value) -> Vec<u64> {
     v.as_array()
