@@ -4,10 +4,10 @@ use serde_json::json;
 
 use crate::physics::run_value;
 
-#[test]
-fn strength_reduction_factor_of_a_cohesive_planar_block_is_the_limit_equilibrium_one() {
-    // A thin slab (4 × 4 × 0.02 m) on a 30° plane: the overturning moment is negligible, so
-    // every LP carries the same normal stress, as limit equilibrium assumes.
+/// A thin slab (4 × 4 × 0.02 m) on a 30° plane, φ 20°, cohesion (= tensile strength) sized
+/// for a limit-equilibrium factor of 1.3, searched by strength reduction. Returns the scene and
+/// that factor, (cA + W cos ψ tan φ)/(W sin ψ). Also used by the service's FoS job test.
+pub fn cohesive_slab_fos_scene() -> (serde_json::Value, f64) {
     let (psi, phi, b, h) = (30f64.to_radians(), 20f64.to_radians(), 4.0, 0.02);
     let w = 2600.0 * 9.81 * b * b * h;
     let a = b * b;
@@ -15,6 +15,7 @@ fn strength_reduction_factor_of_a_cohesive_planar_block_is_the_limit_equilibrium
     let le = (c * a + w * psi.cos() * phi.tan()) / (w * psi.sin());
     let v = json!({
         "version": 1,
+        "label": "fos slab",
         "gravity": [9.81 * psi.sin(), 0.0, -9.81 * psi.cos()],
         "materials": {"rock": {"density": 2600.0}},
         "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": 20.0, "cohesion": c, "tensile_strength": c}},
@@ -25,6 +26,14 @@ fn strength_reduction_factor_of_a_cohesive_planar_block_is_the_limit_equilibrium
         "control": {"duration": 1.0, "record_every": 10, "analysis": "fos",
                     "damping": {"contact": 0.3}, "stop": {"mode": "nonsliding_energy", "tolerance": 1e-6}}
     });
+    (v, le)
+}
+
+#[test]
+fn strength_reduction_factor_of_a_cohesive_planar_block_is_the_limit_equilibrium_one() {
+    // The slab is thin: the overturning moment is negligible, so every LP carries the same
+    // normal stress, as limit equilibrium assumes.
+    let (v, le) = cohesive_slab_fos_scene();
     let r = run_value(&v, None);
     let fos = r.fos.as_ref().expect("fos report");
     println!(

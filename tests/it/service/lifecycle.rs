@@ -233,24 +233,8 @@ impl slopedem::analysis::Observer for Collect {
 
 #[tokio::test]
 async fn a_factor_of_safety_job_stores_every_trial_and_the_report() {
-    // A cohesive slab on a 30° plane (as in the FoS physics test), searched by strength reduction.
-    let (psi, phi, b, h) = (30f64.to_radians(), 20f64.to_radians(), 4.0, 0.02);
-    let w = 2600.0 * 9.81 * b * b * h;
-    let c = (1.3 * w * psi.sin() - w * psi.cos() * phi.tan()) / (b * b);
-    let scene = serde_json::json!({
-        "version": 1,
-        "label": "fos slab",
-        "gravity": [9.81 * psi.sin(), 0.0, -9.81 * psi.cos()],
-        "materials": {"rock": {"density": 2600.0}},
-        "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": 20.0, "cohesion": c, "tensile_strength": c}},
-        "blocks": [
-            {"id": "base", "material": "rock", "fixed": true, "box": {"center": [0, 0, -0.5], "size": [40, 8, 1]}},
-            {"id": "slab", "material": "rock", "box": {"center": [0, 0, h / 2.0], "size": [b, b, h]}}
-        ],
-        "control": {"duration": 1.0, "record_every": 10, "analysis": "fos",
-                    "damping": {"contact": 0.3}, "stop": {"mode": "nonsliding_energy", "tolerance": 1e-6}}
-    })
-    .to_string();
+    // A cohesive slab on a 30° plane (the FoS physics test's scene), by strength reduction.
+    let scene = crate::fos::cohesive_slab_fos_scene().0.to_string();
     let parsed = slopedem::scene::parse_scene(&scene).expect("scene parses");
     let mut collect = Collect::default();
     let expected = run(
