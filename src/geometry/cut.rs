@@ -183,7 +183,7 @@ impl<T: Clone> TaggedPolyhedron<T> {
                 }
             }
             faces.push(Face {
-                vertices: idx,
+                vertices: idx.into(),
                 normal: face.normal,
                 offset: face.offset,
             });
@@ -205,7 +205,7 @@ impl<T: Clone> TaggedPolyhedron<T> {
             return None;
         }
         faces.push(Face {
-            vertices: cap,
+            vertices: cap.into(),
             normal: cut.normal,
             offset: cut.offset,
         });
@@ -289,7 +289,7 @@ mod tests {
     }
 
     fn validate(p: &TaggedPolyhedron<u32>) -> ConvexPolyhedron {
-        let faces = p.solid.faces.iter().map(|f| f.vertices.clone()).collect();
+        let faces = p.solid.faces.iter().map(|f| f.vertices.to_vec()).collect();
         let v = ConvexPolyhedron::new(p.solid.vertices.clone(), faces).expect("valid piece");
         for (a, b) in v.faces.iter().zip(&p.solid.faces) {
             assert!(

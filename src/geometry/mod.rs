@@ -12,13 +12,18 @@ pub type Vec3 = Vector3<f64>;
 /// One planar face of a convex polyhedron.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Face {
-    /// Vertex indices, counter-clockwise seen from outside.
-    pub vertices: Vec<usize>,
+    /// Vertex indices, counter-clockwise seen from outside; up to four are kept inline, so a
+    /// box or a generated slope block costs no allocation per face (a 100³ grid holds a
+    /// million polyhedra at once during set-up).
+    pub vertices: FaceVertices,
     /// Unit outward normal.
     pub normal: Vec3,
     /// Plane offset: points x on the face satisfy normal·x = offset.
     pub offset: f64,
 }
+
+/// The vertex index list of a [`Face`].
+pub type FaceVertices = smallvec::SmallVec<[usize; 4]>;
 
 /// A validated closed convex polyhedron with outward-wound faces.
 #[derive(Debug, Clone, PartialEq)]
@@ -175,7 +180,7 @@ impl ConvexPolyhedron {
                 }
             }
             built.push(Face {
-                vertices: face.clone(),
+                vertices: FaceVertices::from_slice(face),
                 normal,
                 offset,
             });
@@ -338,7 +343,7 @@ impl ConvexPolyhedron {
                 let normal = rotation * n;
                 let offset = idx.iter().map(|&i| normal.dot(&vertices[i])).sum::<f64>() / 4.0;
                 Face {
-                    vertices: idx.to_vec(),
+                    vertices: FaceVertices::from_slice(idx),
                     normal,
                     offset,
                 }
@@ -486,7 +491,7 @@ mod tests {
         );
         (
             c.vertices,
-            c.faces.into_iter().map(|f| f.vertices).collect(),
+            c.faces.into_iter().map(|f| f.vertices.to_vec()).collect(),
         )
     }
 
@@ -512,7 +517,7 @@ mod tests {
     fn cuboid_validates_and_has_outward_normals() {
         let q = rot(1.0, 2.0, 3.0, 0.7);
         let c = ConvexPolyhedron::cuboid(Vec3::new(1.0, -2.0, 3.0), Vec3::new(1.0, 2.0, 3.0), q);
-        let faces: Vec<Vec<usize>> = c.faces.iter().map(|f| f.vertices.clone()).collect();
+        let faces: Vec<Vec<usize>> = c.faces.iter().map(|f| f.vertices.to_vec()).collect();
         let v = ConvexPolyhedron::new(c.vertices.clone(), faces).expect("cuboid is valid");
         for (a, b) in v.faces.iter().zip(&c.faces) {
             assert!((a.normal - b.normal).norm() < 1e-12);

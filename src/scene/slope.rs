@@ -251,7 +251,7 @@ pub fn expand_slope(scene: &Scene) -> Result<ExpandedSlope, SceneError> {
             box_: None,
             polyhedron: Some(PolyhedronSpec {
                 vertices: s.vertices.iter().map(|v| [v.x, v.y, v.z]).collect(),
-                faces: s.faces.iter().map(|f| f.vertices.clone()).collect(),
+                faces: s.faces.iter().map(|f| f.vertices.to_vec()).collect(),
             }),
             velocity: None,
             angular_velocity: None,
@@ -494,7 +494,7 @@ fn generate(scene: &Scene) -> Result<Generated, SceneError> {
                 .iter()
                 .map(|v| frame.to_world(*v))
                 .collect();
-            let faces = p.solid.faces.iter().map(|f| f.vertices.clone()).collect();
+            let faces = p.solid.faces.iter().map(|f| f.vertices.to_vec()).collect();
             ConvexPolyhedron::new(vertices, faces)
                 .map(|s| (s, p.tags.clone()))
                 .map_err(|e| {
