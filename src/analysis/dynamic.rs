@@ -98,7 +98,21 @@ pub struct Prepared {
 /// Builds the model of `scene` and chooses its time step (contract "Control").
 pub fn prepare(scene: &Scene) -> Result<Prepared, RunError> {
     let t0 = Instant::now();
-    let mut built = crate::dynamics::build_model(scene, None)?;
+    let built = crate::dynamics::build_model(scene, None)?;
+    choose_time_step(scene, built, t0)
+}
+
+/// [`prepare`] for a caller that owns its scene: the block list is taken out of `scene` and
+/// released during set-up ([`crate::dynamics::build_model_taking_blocks`]); the run needs
+/// only the model, so `scene` (without its blocks) is still what [`step_loop`] takes.
+pub fn prepare_taking_blocks(scene: &mut Scene) -> Result<Prepared, RunError> {
+    let t0 = Instant::now();
+    let built = crate::dynamics::build_model_taking_blocks(scene, None)?;
+    choose_time_step(scene, built, t0)
+}
+
+/// The time step of a built scene (contract "Control"), with its warnings.
+fn choose_time_step(scene: &Scene, mut built: Built, t0: Instant) -> Result<Prepared, RunError> {
     let mut warnings = std::mem::take(&mut built.warnings);
     let bound = frequency_bound(&built.model, built.plan.rotation);
     let c = &scene.control;

@@ -694,21 +694,12 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
                 .trim_start_matches('s')
                 .parse()
                 .context("column id")?;
-            let ia = c.a[ci] as usize;
-            let r = &m.blocks.rot[ia];
-            let nb = c.normal[ci];
-            let n = [
-                r[0] * nb[0] + r[1] * nb[1] + r[2] * nb[2],
-                r[3] * nb[0] + r[4] * nb[1] + r[5] * nb[2],
-                r[6] * nb[0] + r[7] * nb[1] + r[8] * nb[2],
-            ];
+            let n = m.normal(ci);
             let f = c.force[ci];
-            // Contact area from the LP springs: Σ kn·Ai / kn (padding LPs carry kn = 0).
-            let kn_joint = run.built.joint_laws[c.joint[ci] as usize].kn;
+            // Contact area: Σ Ai over its LPs (padding LPs have area 0).
             let a: f64 = (c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize)
-                .map(|i| m.lps.kn[i])
-                .sum::<f64>()
-                / kn_joint;
+                .map(|i| m.lps.area[i])
+                .sum::<f64>();
             let sigma = (f[0] * n[0] + f[1] * n[1] + f[2] * n[2]) / a;
             let exact = (STACK_N - k) as f64 * rho * g * l;
             let e = ((sigma - exact) / exact).abs();

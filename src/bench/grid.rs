@@ -99,9 +99,12 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
         .build()?;
     let line = pool.install(|| -> anyhow::Result<serde_json::Value> {
         let t0 = Instant::now();
-        let scene = grid_scene(args.nx, args.ny, args.nz, args.steps);
+        let mut scene = grid_scene(args.nx, args.ny, args.nz, args.steps);
         crate::scene::validate_scene(&scene)?;
-        let mut p = dynamic::prepare(&scene)?;
+        crate::dynamics::setup::memtrace("scene generated");
+        // The bench owns its scene: set-up takes the block list and releases it.
+        let mut p = dynamic::prepare_taking_blocks(&mut scene)?;
+        crate::dynamics::setup::memtrace("prepared (time step chosen)");
         if args.full_plan {
             p.built.force_full_plan(p.dt);
         }

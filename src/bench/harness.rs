@@ -346,22 +346,15 @@ pub fn linear_frequencies(built: &Built) -> Vec<f64> {
     let dof = if rot { 6 } else { 3 };
     let nd = nf * dof;
     let mut k = DMatrix::<f64>::zeros(nd, nd);
-    let mv = |r: &[f64; 9], v: [f64; 3]| {
-        Vector3::new(
-            r[0] * v[0] + r[1] * v[1] + r[2] * v[2],
-            r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
-            r[6] * v[0] + r[7] * v[1] + r[8] * v[2],
-        )
-    };
     let c = &m.contacts;
     for ci in 0..c.a.len() {
         let (ia, ib) = (c.a[ci] as usize, c.b[ci] as usize);
-        let n = mv(&b.rot[ia], c.normal[ci]).normalize();
+        let n = Vector3::from(m.normal(ci)).normalize();
         let nn = n * n.transpose();
         for l in c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize {
-            let kl = nn * m.lps.kn[l] + (Matrix3::identity() - nn) * m.lps.ks[l];
-            let jac = |s: usize, r: &[f64; 3]| {
-                let arm = mv(&b.rot[s], *r);
+            let kl = nn * m.lp_kn(ci, l) + (Matrix3::identity() - nn) * m.lp_ks(ci, l);
+            let jac = |r: &[f64; 3]| {
+                let arm = Vector3::from(*r);
                 let mut j = DMatrix::<f64>::zeros(3, dof);
                 j.view_mut((0, 0), (3, 3)).copy_from(&Matrix3::identity());
                 if rot {
@@ -369,9 +362,8 @@ pub fn linear_frequencies(built: &Built) -> Vec<f64> {
                 }
                 j
             };
-            let ra = [m.lps.ra[0][l], m.lps.ra[1][l], m.lps.ra[2][l]];
-            let rb = [m.lps.rb[0][l], m.lps.rb[1][l], m.lps.rb[2][l]];
-            let sides = [(ia, jac(ia, &ra), 1.0), (ib, jac(ib, &rb), -1.0)];
+            let (ra, rb) = m.arms(ci, l);
+            let sides = [(ia, jac(&ra), 1.0), (ib, jac(&rb), -1.0)];
             let kd = DMatrix::from_iterator(3, 3, kl.iter().cloned());
             for (s1, j1, g1) in &sides {
                 if *s1 >= nf {
@@ -396,7 +388,7 @@ pub fn linear_frequencies(built: &Built) -> Vec<f64> {
             s[(i * dof + d, i * dof + d)] = t;
         }
         if rot {
-            let r = Matrix3::from_row_slice(&b.rot[i]);
+            let r = Matrix3::from_row_slice(&crate::dynamics::v3::q_to_mat(b.quat[i]));
             let d = Matrix3::from_diagonal(&Vector3::new(
                 1.0 / b.inertia[i][0].sqrt(),
                 1.0 / b.inertia[i][1].sqrt(),

@@ -70,7 +70,7 @@ pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
         let blocks = specs.len();
         let n_pairs = pairs.len();
         let t1 = Instant::now();
-        let built = build_from_blocks(&scene, &specs, &pairs, None)?;
+        let built = build_from_blocks(&scene, std::borrow::Cow::Borrowed(&specs), &pairs, None)?;
         let _bound = frequency_bound(&built.model, built.plan.rotation);
         let setup_seconds = t1.elapsed().as_secs_f64();
         let (contacts, lps) = (built.model.n_contacts(), built.model.n_lps());

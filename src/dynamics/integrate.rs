@@ -49,15 +49,16 @@ pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
     let sliding = SharedMut::new(&mut b.sliding);
     let pos = SharedMut::new(&mut b.pos);
     let quat = SharedMut::new(&mut b.quat);
-    let rot = SharedMut::new(&mut b.rot);
+    let turn = SharedMut::new(&mut b.turn);
     let omega = SharedMut::new(&mut b.omega);
-    let (mass, inv_mass, inv_inertia, rotor_ref, gather_start, gather) = (
+    let (mass, inv_mass, inv_inertia, rotor_ref, gather_start, gather, quat0) = (
         &b.mass,
         &b.inv_mass,
         &b.inv_inertia,
         &b.rotor_ref,
         &b.gather_start,
         &b.gather,
+        &b.quat0,
     );
     (0..chunks.len() - 1).into_par_iter().for_each(|k| {
         let (i0, i1) = (chunks[k], chunks[k + 1]);
@@ -72,11 +73,11 @@ pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
                 sliding.range(i0, i1),
             )
         };
-        let (pos, quat, rot, omega) = unsafe {
+        let (pos, quat, turn, omega) = unsafe {
             (
                 pos.range(i0, i1),
                 quat.range(i0, i1),
-                rot.range(i0, i1),
+                turn.range(i0, i1),
                 omega.range(i0, i1),
             )
         };
@@ -150,7 +151,7 @@ pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
                 };
                 let mut e = 0.5 * m * dot(vn, vn);
                 if ROT {
-                    let w = world_omega(&rot[o], inv_inertia[i], ln);
+                    let w = world_omega(&q_to_mat(quat[o]), inv_inertia[i], ln);
                     e += 0.5 * dot(ln, w);
                 }
                 kin[o] = e;
@@ -159,12 +160,13 @@ pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
                 drift_one::<ROT>(
                     &mut pos[o],
                     &mut quat[o],
-                    &mut rot[o],
+                    &mut turn[o],
                     &mut omega[o],
                     v_new,
                     l_new,
                     inv_inertia[i],
                     rotor_ref[i],
+                    quat0[i],
                     dt,
                 );
             }
@@ -184,17 +186,18 @@ pub(crate) fn world_omega(r: &[f64; 9], inv_i: [f64; 3], l: [f64; 3]) -> [f64; 3
 pub(crate) fn drift<const ROT: bool>(b: &mut BlockState, dt: f64, chunks: &[usize]) {
     let pos = SharedMut::new(&mut b.pos);
     let quat = SharedMut::new(&mut b.quat);
-    let rot = SharedMut::new(&mut b.rot);
+    let turn = SharedMut::new(&mut b.turn);
     let omega = SharedMut::new(&mut b.omega);
-    let (vel, ang, inv_inertia, rotor_ref) = (&b.vel, &b.ang_mom, &b.inv_inertia, &b.rotor_ref);
+    let (vel, ang, inv_inertia, rotor_ref, quat0) =
+        (&b.vel, &b.ang_mom, &b.inv_inertia, &b.rotor_ref, &b.quat0);
     (0..chunks.len() - 1).into_par_iter().for_each(|k| {
         let (i0, i1) = (chunks[k], chunks[k + 1]);
         // SAFETY: block chunks are disjoint index ranges.
-        let (pos, quat, rot, omega) = unsafe {
+        let (pos, quat, turn, omega) = unsafe {
             (
                 pos.range(i0, i1),
                 quat.range(i0, i1),
-                rot.range(i0, i1),
+                turn.range(i0, i1),
                 omega.range(i0, i1),
             )
         };
@@ -203,12 +206,13 @@ pub(crate) fn drift<const ROT: bool>(b: &mut BlockState, dt: f64, chunks: &[usiz
             drift_one::<ROT>(
                 &mut pos[o],
                 &mut quat[o],
-                &mut rot[o],
+                &mut turn[o],
                 &mut omega[o],
                 vel[i],
                 ang[i],
                 inv_inertia[i],
                 rotor_ref[i],
+                quat0[i],
                 dt,
             );
         }
@@ -216,26 +220,27 @@ pub(crate) fn drift<const ROT: bool>(b: &mut BlockState, dt: f64, chunks: &[usiz
 }
 
 /// Drifts one block: x += v·Δt and, with rotation, the free-rotor turn of its orientation
-/// with angular momentum `l`, then its rotation matrix and ω.
+/// with angular momentum `l`, then ω and its turn since set-up R(q)·R(q0)ᵀ = R(q·q0*).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn drift_one<const ROT: bool>(
     pos: &mut [f64; 3],
     quat: &mut [f64; 4],
-    rot: &mut [f64; 9],
+    turn: &mut [f64; 9],
     omega: &mut [f64; 3],
     v: [f64; 3],
     l: [f64; 3],
     inv_i: [f64; 3],
     rotor_ref: u8,
+    q0: [f64; 4],
     dt: f64,
 ) {
     *pos = add(*pos, scale(v, dt));
     if ROT {
-        let q = free_rotor_with(*quat, rot, l, inv_i, rotor_ref as usize, dt);
+        let q = free_rotor(*quat, l, inv_i, rotor_ref as usize, dt);
         *quat = q;
-        *rot = q_to_mat(q);
-        *omega = world_omega(rot, inv_i, l);
+        *omega = world_omega(&q_to_mat(q), inv_i, l);
+        *turn = q_to_mat(qmul(q, q_conj(q0)));
     }
 }
 
@@ -246,7 +251,7 @@ pub(crate) fn synchronise(b: &mut BlockState, rotation: bool) {
         b.vel[i] = scale(add(b.vel[i], b.vel_prev[i]), 0.5);
         if rotation {
             b.ang_mom[i] = scale(add(b.ang_mom[i], b.ang_mom_prev[i]), 0.5);
-            b.omega[i] = world_omega(&b.rot[i], b.inv_inertia[i], b.ang_mom[i]);
+            b.omega[i] = world_omega(&q_to_mat(b.quat[i]), b.inv_inertia[i], b.ang_mom[i]);
         }
     }
 }
@@ -259,20 +264,8 @@ pub(crate) fn synchronise(b: &mut BlockState, rotation: bool) {
 /// term's flow (rotation about the fixed L at rate |L|/I_ref) commutes with the others and is
 /// applied exactly; the two body-axis rotations are composed symmetrically (Strang), which is
 /// exact when the body is a symmetric top and second order otherwise, with |L| kept exactly.
-pub fn free_rotor(q: [f64; 4], l: [f64; 3], inv_i: [f64; 3], reference: usize, h: f64) -> [f64; 4] {
-    free_rotor_with(q, &q_to_mat(q), l, inv_i, reference, h)
-}
-
-/// [`free_rotor`] with the rotation matrix of `q` already at hand.
 #[inline(always)]
-pub(crate) fn free_rotor_with(
-    q: [f64; 4],
-    r: &[f64; 9],
-    l: [f64; 3],
-    inv_i: [f64; 3],
-    reference: usize,
-    h: f64,
-) -> [f64; 4] {
+pub fn free_rotor(q: [f64; 4], l: [f64; 3], inv_i: [f64; 3], reference: usize, h: f64) -> [f64; 4] {
     let l2 = dot(l, l);
     if l2 == 0.0 {
         return q;
@@ -283,7 +276,8 @@ pub(crate) fn free_rotor_with(
     let kk = inv_i[k] - inv_i[reference];
     let mut q = q;
     if kj != 0.0 || kk != 0.0 {
-        let mut lb = mat_t_vec(r, l);
+        // Body-frame momentum (only an asymmetric body needs it).
+        let mut lb = mat_t_vec(&q_to_mat(q), l);
         let body_turn =
             |axis: usize, coeff: f64, step: f64, q: &mut [f64; 4], lb: &mut [f64; 3]| {
                 if coeff == 0.0 {

@@ -46,17 +46,18 @@ struct Ctx<'a> {
     ca: &'a [u32],
     cb: &'a [u32],
     normal: &'a [[f64; 3]],
+    arm_b: &'a [[f64; 3]],
+    c_kn: &'a [f64],
+    c_ks: &'a [f64],
     tan_phi: &'a [f64],
     lp_start: &'a [u32],
     loaded_gap: &'a [f64],
-    ra: &'a [Vec<f64>; 3],
-    rb: &'a [Vec<f64>; 3],
-    kn: &'a [f64],
-    ks: &'a [f64],
+    arm: &'a [Vec<f64>; 3],
+    area: &'a [f64],
     cn: &'a [f64],
     cs: &'a [f64],
     pos: &'a [[f64; 3]],
-    rot: &'a [[f64; 9]],
+    turn: &'a [[f64; 9]],
     vel: &'a [[f64; 3]],
     omega: &'a [[f64; 3]],
     chunks: &'a [usize],
@@ -91,18 +92,14 @@ macro_rules! lane_group {
         let g = &$g;
         let (l, j) = ($l, $j);
         let s = |x: f64| $V::splat(x);
-        let (rax, ray, raz) = (
-            $V::load(&ctx.ra[0], l),
-            $V::load(&ctx.ra[1], l),
-            $V::load(&ctx.ra[2], l),
+        let (rx, ry, rz) = (
+            $V::load(&ctx.arm[0], l),
+            $V::load(&ctx.arm[1], l),
+            $V::load(&ctx.arm[2], l),
         );
-        let (rbx, rby, rbz) = (
-            $V::load(&ctx.rb[0], l),
-            $V::load(&ctx.rb[1], l),
-            $V::load(&ctx.rb[2], l),
-        );
-        let knl = $V::load(ctx.kn, l);
-        let ksl = $V::load(ctx.ks, l);
+        let area = $V::load(ctx.area, l);
+        let knl = s(g.kn).mul(area);
+        let ksl = s(g.ks).mul(area);
         let (mut fsx, mut fsy, mut fsz) = ($V::load($sx, j), $V::load($sy, j), $V::load($sz, j));
         let zero = s(0.0);
         let one = s(1.0);
@@ -111,17 +108,33 @@ macro_rules! lane_group {
         } else {
             (zero, zero)
         };
+        // Current arms from a's and b's centroids: the stored set-up arm turned with each
+        // block, b's shifted by the contact's offset (turned with b, `g.db`).
         let (aax, aay, aaz, abx, aby, abz);
+        let db = g.db;
         if ROT {
-            let (r, t) = (&g.ra_m, &g.rb_m);
-            aax = s(r[0]).mul(rax).add(s(r[1]).mul(ray)).add(s(r[2]).mul(raz));
-            aay = s(r[3]).mul(rax).add(s(r[4]).mul(ray)).add(s(r[5]).mul(raz));
-            aaz = s(r[6]).mul(rax).add(s(r[7]).mul(ray)).add(s(r[8]).mul(raz));
-            abx = s(t[0]).mul(rbx).add(s(t[1]).mul(rby)).add(s(t[2]).mul(rbz));
-            aby = s(t[3]).mul(rbx).add(s(t[4]).mul(rby)).add(s(t[5]).mul(rbz));
-            abz = s(t[6]).mul(rbx).add(s(t[7]).mul(rby)).add(s(t[8]).mul(rbz));
+            let (r, t) = (&g.ta, &g.tb);
+            aax = s(r[0]).mul(rx).add(s(r[1]).mul(ry)).add(s(r[2]).mul(rz));
+            aay = s(r[3]).mul(rx).add(s(r[4]).mul(ry)).add(s(r[5]).mul(rz));
+            aaz = s(r[6]).mul(rx).add(s(r[7]).mul(ry)).add(s(r[8]).mul(rz));
+            abx = s(t[0])
+                .mul(rx)
+                .add(s(t[1]).mul(ry))
+                .add(s(t[2]).mul(rz))
+                .add(s(db[0]));
+            aby = s(t[3])
+                .mul(rx)
+                .add(s(t[4]).mul(ry))
+                .add(s(t[5]).mul(rz))
+                .add(s(db[1]));
+            abz = s(t[6])
+                .mul(rx)
+                .add(s(t[7]).mul(ry))
+                .add(s(t[8]).mul(rz))
+                .add(s(db[2]));
         } else {
-            (aax, aay, aaz, abx, aby, abz) = (rax, ray, raz, rbx, rby, rbz);
+            (aax, aay, aaz) = (rx, ry, rz);
+            (abx, aby, abz) = (rx.add(s(db[0])), ry.add(s(db[1])), rz.add(s(db[2])));
         }
         let n = g.n;
         let (nx, ny, nz) = (s(n[0]), s(n[1]), s(n[2]));
@@ -281,10 +294,14 @@ macro_rules! lane_group {
 
 /// Per-contact values shared by its LP groups.
 struct ContactFrame {
-    ra_m: [f64; 9],
-    rb_m: [f64; 9],
+    ta: [f64; 9],
+    tb: [f64; 9],
     n: [f64; 3],
     dx0: [f64; 3],
+    /// The contact's arm offset on b, turned with b (see `Contacts::arm_b`).
+    db: [f64; 3],
+    kn: f64,
+    ks: f64,
     va: [f64; 3],
     vb: [f64; 3],
     wa: [f64; 3],
@@ -330,20 +347,29 @@ macro_rules! chunk_body {
         };
         for ci in c0..c1 {
             let (ia, ib) = (x.ca[ci] as usize, x.cb[ci] as usize);
-            let ra_m = x.rot[ia];
+            let (ta, tb) = (x.turn[ia], x.turn[ib]);
+            let db = if ROT {
+                mat_vec(&tb, x.arm_b[ci])
+            } else {
+                x.arm_b[ci]
+            };
+            let wb = if ROT { x.omega[ib] } else { [0.0; 3] };
             let g = ContactFrame {
-                ra_m,
-                rb_m: x.rot[ib],
+                ta,
+                tb,
                 n: if ROT {
-                    mat_vec(&ra_m, x.normal[ci])
+                    mat_vec(&ta, x.normal[ci])
                 } else {
                     x.normal[ci]
                 },
                 dx0: sub(x.pos[ia], x.pos[ib]),
+                db,
+                kn: x.c_kn[ci],
+                ks: x.c_ks[ci],
                 va: x.vel[ia],
                 vb: x.vel[ib],
                 wa: if ROT { x.omega[ia] } else { [0.0; 3] },
-                wb: if ROT { x.omega[ib] } else { [0.0; 3] },
+                wb,
                 mu: x.tan_phi[ci],
                 gap_min: x.loaded_gap[ci],
             };
@@ -418,17 +444,18 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
         ca: &c.a,
         cb: &c.b,
         normal: &c.normal,
+        arm_b: &c.arm_b,
+        c_kn: &c.kn,
+        c_ks: &c.ks,
         tan_phi: &c.tan_phi,
         lp_start: &c.lp_start,
         loaded_gap: &c.loaded_gap,
-        ra: &lp.ra,
-        rb: &lp.rb,
-        kn: &lp.kn,
-        ks: &lp.ks,
+        arm: &lp.arm,
+        area: &lp.area,
         cn: &lp.cn,
         cs: &lp.cs,
         pos: &blocks.pos,
-        rot: &blocks.rot,
+        turn: &blocks.turn,
         vel: &blocks.vel,
         omega: &blocks.omega,
         chunks,

@@ -24,8 +24,10 @@ pub struct BlockState {
     pub vel: Vec<[f64; 3]>,
     /// Orientation quaternion (w, i, j, k), principal frame → world.
     pub quat: Vec<[f64; 4]>,
-    /// Rotation matrix of `quat`, row-major, refreshed after every drift.
-    pub rot: Vec<[f64; 9]>,
+    /// Turn of the block since set-up: R(quat)·R(quat0)ᵀ, row-major, refreshed after every
+    /// drift (identity for fixed blocks). It maps the set-up frame, in which the contacts'
+    /// normals and the lumped points' arms are stored, to the current one.
+    pub turn: Vec<[f64; 9]>,
     /// Angular momentum at the half step, world frame, kg·m²/s.
     pub ang_mom: Vec<[f64; 3]>,
     /// Angular velocity at the half step, world frame, rad/s.
@@ -57,8 +59,18 @@ pub struct Contacts {
     pub a: Vec<u32>,
     /// Other block.
     pub b: Vec<u32>,
-    /// Outward normal of a's face in a's body frame.
+    /// Outward normal of a's face at set-up (world frame then); the current normal is
+    /// `turn[a]·normal`.
     pub normal: Vec<[f64; 3]>,
+    /// Offset from a lumped point's arm on a to its arm on b, set-up frame:
+    /// x_a0 − x_b0 + normal·gap0, so the LP's material point on b is `arm + arm_b` from b's
+    /// centroid. Stored once per contact, so an LP keeps one arm instead of two and the gap
+    /// δ = n·((x_a − x_b) + turn_a·arm − turn_b·(arm + arm_b)) cancels exactly at set-up.
+    pub arm_b: Vec<[f64; 3]>,
+    /// Normal stiffness per unit area of the contact's joint, Pa/m (kn·Ai is the LP's spring).
+    pub kn: Vec<f64>,
+    /// Shear stiffness per unit area, Pa/m.
+    pub ks: Vec<f64>,
     /// tan φ of the contact's joint.
     pub tan_phi: Vec<f64>,
     /// Penetration below which an LP does not count as loaded for the sliding rule, m.
@@ -93,6 +105,9 @@ impl Contacts {
         self.a.reserve_exact(n);
         self.b.reserve_exact(n);
         self.normal.reserve_exact(n);
+        self.arm_b.reserve_exact(n);
+        self.kn.reserve_exact(n);
+        self.ks.reserve_exact(n);
         self.tan_phi.reserve_exact(n);
         self.loaded_gap.reserve_exact(n);
         self.lp_start.reserve_exact(n + 1);
@@ -101,19 +116,18 @@ impl Contacts {
 }
 
 /// Per-lumped-point data, one array per component (structure of arrays), each contact's LPs
-/// starting at a multiple of [`LANES`]. Padding LPs have kn = ks = 0 and carry no force.
+/// starting at a multiple of [`LANES`]. Padding LPs have area 0 and carry no force. An LP
+/// keeps 56 bytes: its arm (24), its area (8) and its shear force (24); the springs are
+/// kn·Ai and ks·Ai with the contact's kn and ks.
 #[derive(Debug, Clone, Default)]
 pub struct LumpedPoints {
     /// Number of real (not padding) LPs.
     pub n_real: usize,
-    /// LP material point on a, relative to a's centroid, a's body frame (x, y, z arrays), m.
-    pub ra: [Vec<f64>; 3],
-    /// LP material point on b, relative to b's centroid, b's body frame, m.
-    pub rb: [Vec<f64>; 3],
-    /// Normal spring kn·Ai, N/m (0 for padding).
-    pub kn: Vec<f64>,
-    /// Shear spring ks·Ai, N/m.
-    pub ks: Vec<f64>,
+    /// LP material point on a, relative to a's centroid, set-up frame (x, y, z arrays), m;
+    /// on b it is `arm + Contacts::arm_b` relative to b's centroid.
+    pub arm: [Vec<f64>; 3],
+    /// Area Ai the LP stands for, m² (0 for padding).
+    pub area: Vec<f64>,
     /// Remaining peak cohesion force c·Ai, N (0 once the LP slipped or opened); empty when no
     /// joint has cohesion or tensile strength.
     pub cohesion: Vec<f64>,
@@ -129,35 +143,29 @@ pub struct LumpedPoints {
 }
 
 impl LumpedPoints {
-    /// Arm of LP `l` on block a (a's body frame).
-    pub fn ra(&self, l: usize) -> [f64; 3] {
-        [self.ra[0][l], self.ra[1][l], self.ra[2][l]]
-    }
-    /// Arm of LP `l` on block b (b's body frame).
-    pub fn rb(&self, l: usize) -> [f64; 3] {
-        [self.rb[0][l], self.rb[1][l], self.rb[2][l]]
+    /// Arm of LP `l` on block a (set-up frame).
+    pub fn arm(&self, l: usize) -> [f64; 3] {
+        [self.arm[0][l], self.arm[1][l], self.arm[2][l]]
     }
     /// Whether LP `l` is a real point (not lane padding).
     pub fn is_real(&self, l: usize) -> bool {
-        self.kn[l] > 0.0
+        self.area[l] > 0.0
     }
     /// Stored length (real and padding).
     pub fn len(&self) -> usize {
-        self.kn.len()
+        self.area.len()
     }
     /// True when there are no LPs.
     pub fn is_empty(&self) -> bool {
-        self.kn.is_empty()
+        self.area.is_empty()
     }
     /// Reserves room for `n` more LPs (with strength and dashpot arrays when asked).
     pub(crate) fn reserve(&mut self, n: usize, strength: bool, dashpots: bool) {
         for k in 0..3 {
-            self.ra[k].reserve_exact(n);
-            self.rb[k].reserve_exact(n);
+            self.arm[k].reserve_exact(n);
             self.shear[k].reserve_exact(n);
         }
-        self.kn.reserve_exact(n);
-        self.ks.reserve_exact(n);
+        self.area.reserve_exact(n);
         if strength {
             self.cohesion.reserve_exact(n);
             self.tension.reserve_exact(n);
@@ -168,15 +176,13 @@ impl LumpedPoints {
         }
     }
 
-    /// Appends one LP (padding when `kn` = `ks` = 0).
-    pub(crate) fn push(&mut self, ra: [f64; 3], rb: [f64; 3], kn: f64, ks: f64) {
+    /// Appends one LP (padding when `area` = 0).
+    pub(crate) fn push(&mut self, arm: [f64; 3], area: f64) {
         for k in 0..3 {
-            self.ra[k].push(ra[k]);
-            self.rb[k].push(rb[k]);
+            self.arm[k].push(arm[k]);
             self.shear[k].push(0.0);
         }
-        self.kn.push(kn);
-        self.ks.push(ks);
+        self.area.push(area);
     }
 }
 
@@ -205,6 +211,30 @@ impl Model {
         self.lps.n_real
     }
 
+    /// Normal spring kn·Ai of LP `l` of contact `c`, N/m.
+    pub fn lp_kn(&self, c: usize, l: usize) -> f64 {
+        self.contacts.kn[c] * self.lps.area[l]
+    }
+    /// Shear spring ks·Ai of LP `l` of contact `c`, N/m.
+    pub fn lp_ks(&self, c: usize, l: usize) -> f64 {
+        self.contacts.ks[c] * self.lps.area[l]
+    }
+    /// Current outward normal of contact `c` (a's face), world frame.
+    pub fn normal(&self, c: usize) -> [f64; 3] {
+        let a = self.contacts.a[c] as usize;
+        super::v3::mat_vec(&self.blocks.turn[a], self.contacts.normal[c])
+    }
+    /// Current arms of LP `l` of contact `c` from a's and from b's centroid, world frame, m.
+    pub fn arms(&self, c: usize, l: usize) -> ([f64; 3], [f64; 3]) {
+        use super::v3::{add, mat_vec};
+        let (a, b) = (self.contacts.a[c] as usize, self.contacts.b[c] as usize);
+        let r = self.lps.arm(l);
+        (
+            mat_vec(&self.blocks.turn[a], r),
+            mat_vec(&self.blocks.turn[b], add(r, self.contacts.arm_b[c])),
+        )
+    }
+
     /// Heap bytes held by the model's arrays, as `(blocks, contacts, lumped points)`: what the
     /// step loop keeps resident (reported by `slopedem bench grid`).
     pub fn heap_bytes(&self) -> (usize, usize, usize) {
@@ -220,7 +250,7 @@ impl Model {
             + v(&b.pos)
             + v(&b.vel)
             + v(&b.quat)
-            + v(&b.rot)
+            + v(&b.turn)
             + v(&b.ang_mom)
             + v(&b.omega)
             + v(&b.pos0)
@@ -236,6 +266,9 @@ impl Model {
         let contacts = v(&c.a)
             + v(&c.b)
             + v(&c.normal)
+            + v(&c.arm_b)
+            + v(&c.kn)
+            + v(&c.ks)
             + v(&c.tan_phi)
             + v(&c.loaded_gap)
             + v(&c.lp_start)
@@ -247,11 +280,8 @@ impl Model {
             + v(&c.elastic)
             + v(&c.dissipated);
         let l = &self.lps;
-        let lps = (0..3)
-            .map(|k| v(&l.ra[k]) + v(&l.rb[k]) + v(&l.shear[k]))
-            .sum::<usize>()
-            + v(&l.kn)
-            + v(&l.ks)
+        let lps = (0..3).map(|k| v(&l.arm[k]) + v(&l.shear[k])).sum::<usize>()
+            + v(&l.area)
             + v(&l.cohesion)
             + v(&l.tension)
             + v(&l.cn)

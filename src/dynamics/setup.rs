@@ -13,6 +13,7 @@ use crate::joint::JointLaw;
 use crate::scene::{block_polyhedron, BlockSpec, PairSpec, Scene, SceneError};
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 /// A built model and what the driver needs to report on it.
@@ -44,19 +45,22 @@ pub struct Built {
     pub generated: Option<serde_json::Value>,
     /// Scene index of each model index (the inverse of `model_index`).
     pub order: Vec<usize>,
-    /// World inertia tensors of the free blocks at set-up (model order), kg·m².
-    pub inertia_world: Vec<Matrix3<f64>>,
 }
 
 /// Builds the model of a validated scene (blocks given explicitly).
 pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
     match (&scene.blocks, &scene.slope) {
-        (Some(b), _) => build_from_blocks(scene, b, &scene.contacts.pairs, mass_damping_dt),
+        (Some(b), _) => build_from_blocks(
+            scene,
+            Cow::Borrowed(b),
+            &scene.contacts.pairs,
+            mass_damping_dt,
+        ),
         (None, Some(_)) => {
             let (specs, mut pairs, generated, warnings) = crate::scene::slope::expand_slope(scene)?;
             // The scene's own pairs (naming generated ids) override the generated joints.
             pairs.extend(scene.contacts.pairs.iter().cloned());
-            let mut built = build_from_blocks(scene, &specs, &pairs, mass_damping_dt)?;
+            let mut built = build_from_blocks(scene, Cow::Owned(specs), &pairs, mass_damping_dt)?;
             let mut all = warnings;
             all.append(&mut built.warnings);
             built.warnings = all;
@@ -70,16 +74,32 @@ pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built,
     }
 }
 
+/// Builds the model of a validated scene whose block list the caller hands over: the list is
+/// taken out of `scene` (which keeps everything else) and released as soon as the polyhedra
+/// are built, so that it is not resident through contact detection and the run. For callers
+/// that own their scene (`slopedem bench grid`); the result is the same as [`build_model`]'s.
+pub fn build_model_taking_blocks(
+    scene: &mut Scene,
+    mass_damping_dt: Option<f64>,
+) -> Result<Built, SceneError> {
+    match scene.blocks.take() {
+        Some(b) => build_from_blocks(scene, Cow::Owned(b), &scene.contacts.pairs, mass_damping_dt),
+        None => build_model(scene, mass_damping_dt),
+    }
+}
+
 /// Builds the model from an explicit block list (the scene's, or one generated from a slope).
+/// An owned list is released once the polyhedra are built (only the ids are kept).
 /// `mass_damping_dt`: the time step, when known, for the mass-damping matrices (they are
 /// rebuilt by [`Built::set_time_step`] otherwise).
 pub fn build_from_blocks(
     scene: &Scene,
-    specs: &[BlockSpec],
+    specs: Cow<'_, [BlockSpec]>,
     pairs: &[PairSpec],
     mass_damping_dt: Option<f64>,
 ) -> Result<Built, SceneError> {
     let n = specs.len();
+    memtrace("set-up start");
     let polys: Vec<ConvexPolyhedron> = specs
         .par_iter()
         .enumerate()
@@ -90,19 +110,48 @@ pub fn build_from_blocks(
         .iter()
         .map(|b| scene.materials[&b.material].density)
         .collect();
-    let props: Vec<_> = polys.par_iter().map(|p| p.mass_properties()).collect();
+    // Initial motion of the few blocks that have one, by scene index.
+    let motion: HashMap<usize, ([f64; 3], [f64; 3])> = specs
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.velocity.is_some() || b.angular_velocity.is_some())
+        .map(|(i, b)| {
+            (
+                i,
+                (
+                    b.velocity.unwrap_or([0.0; 3]),
+                    b.angular_velocity.unwrap_or([0.0; 3]),
+                ),
+            )
+        })
+        .collect();
+    let ids: Vec<String> = match specs {
+        Cow::Borrowed(s) => s.iter().map(|b| b.id.clone()).collect(),
+        Cow::Owned(v) => {
+            let mut ids: Vec<String> = v.into_iter().map(|b| b.id).collect();
+            ids.shrink_to_fit();
+            release_freed_memory();
+            ids
+        }
+    };
+    memtrace("polyhedra built");
 
     // Contact faces (scene indices), then LPs.
-    let faces = find_contacts(
+    let mut faces = find_contacts(
         &polys,
         &fixed,
         scene.contacts.tolerance,
         scene.contacts.max_gap,
     );
+    memtrace("contact faces found");
+    // After the search, so that the search's own buffers and the mass properties are never
+    // resident together.
+    let props: Vec<_> = polys.par_iter().map(|p| p.mass_properties()).collect();
     let rule = scene.contacts.lp_rule;
     let refine = scene.contacts.lp_refine;
     drop(polys);
     release_freed_memory();
+    memtrace("polyhedra dropped");
 
     // Model order: free blocks first, each group in scene order.
     let mut order: Vec<usize> = (0..n).filter(|&i| !fixed[i]).collect();
@@ -118,7 +167,6 @@ pub fn build_from_blocks(
         n_free,
         ..Default::default()
     };
-    let mut inertia_world = Vec::with_capacity(n_free);
     for &s in &order {
         let p = &props[s];
         let rho = density[s];
@@ -131,7 +179,7 @@ pub fn build_from_blocks(
         if fixed[s] {
             blocks.quat.push([1.0, 0.0, 0.0, 0.0]);
             blocks.quat0.push([1.0, 0.0, 0.0, 0.0]);
-            blocks.rot.push(v3::q_to_mat([1.0, 0.0, 0.0, 0.0]));
+            blocks.turn.push(IDENTITY);
             blocks.vel.push([0.0; 3]);
             blocks.omega.push([0.0; 3]);
             continue;
@@ -145,14 +193,12 @@ pub fn build_from_blocks(
         blocks.rotor_ref.push(middle_axis(moments));
         blocks.quat.push(q);
         blocks.quat0.push(q);
-        blocks.rot.push(v3::q_to_mat(q));
-        let v0 = specs[s].velocity.unwrap_or([0.0; 3]);
-        let w0 = specs[s].angular_velocity.unwrap_or([0.0; 3]);
+        blocks.turn.push(IDENTITY);
+        let (v0, w0) = motion.get(&s).copied().unwrap_or_default();
         blocks.vel.push(v0);
         blocks.omega.push(w0);
         let l0 = iw * Vector3::from(w0);
         blocks.ang_mom.push([l0.x, l0.y, l0.z]);
-        inertia_world.push(iw);
     }
     blocks.vel_prev = vec![[0.0; 3]; n_free];
     blocks.ang_mom_prev = vec![[0.0; 3]; n_free];
@@ -167,11 +213,14 @@ pub fn build_from_blocks(
         .map(|(i, s)| (s.as_str(), i as u32))
         .collect();
     let default_joint = joint_of[scene.contacts.joint.as_str()];
-    let id_index: HashMap<&str, usize> = specs
-        .iter()
-        .enumerate()
-        .map(|(i, b)| (b.id.as_str(), i))
-        .collect();
+    let id_index: HashMap<&str, usize> = if pairs.is_empty() {
+        HashMap::new()
+    } else {
+        ids.iter()
+            .enumerate()
+            .map(|(i, id)| (id.as_str(), i))
+            .collect()
+    };
     let mut pair_joint: HashMap<(usize, usize), u32> = HashMap::new();
     for (k, p) in pairs.iter().enumerate() {
         let (Some(&a), Some(&b)) = (id_index.get(p.a.as_str()), id_index.get(p.b.as_str())) else {
@@ -183,14 +232,25 @@ pub fn build_from_blocks(
         pair_joint.insert((a.min(b), a.max(b)), joint_of[p.joint.as_str()]);
     }
 
-    support_warnings(&faces, &props, &fixed, &specs, scene, &mut warnings);
+    drop(id_index);
+    support_warnings(&faces, &props, &fixed, &ids, scene, &mut warnings);
+    let free_vol: f64 = order[..n_free].iter().map(|&s| props[s].volume).sum();
+    let length_scale = if n_free > 0 {
+        (free_vol / n_free as f64).cbrt()
+    } else {
+        1.0
+    };
+    drop(props);
 
-    // Contact order for locality: by the smaller model index of the two blocks, then the other.
-    let mut corder: Vec<usize> = (0..faces.len()).collect();
-    corder.sort_by_key(|&k| {
-        let (ma, mb) = (model_index[faces[k].a], model_index[faces[k].b]);
-        (ma.min(mb), ma.max(mb), k)
+    // Contact order for locality: by the smaller model index of the two blocks, then the
+    // other, then the faces (find_contacts gives each pair one orientation, so this is its
+    // order within a pair). Sorted in place and reversed, so that the faces are consumed
+    // from the end and their memory handed back while the model grows.
+    faces.par_sort_unstable_by_key(|f| {
+        let (ma, mb) = (model_index[f.a], model_index[f.b]);
+        (ma.min(mb), ma.max(mb), f.face_a, f.face_b)
     });
+    faces.reverse();
 
     let zc = scene.control.damping.contact;
     let mut contacts = Contacts::default();
@@ -214,8 +274,13 @@ pub fn build_from_blocks(
     lps.reserve(total, strength, zc > 0.0);
     let nc_total = faces.len();
     contacts.reserve(nc_total);
-    for &k in &corder {
-        let f = &faces[k];
+    let mut consumed = 0usize;
+    while let Some(f) = faces.pop() {
+        consumed += 1;
+        if consumed % FACE_BATCH == 0 {
+            faces.shrink_to_fit();
+            release_freed_memory();
+        }
         let (sa, sb) = (f.a, f.b);
         let (ma, mb) = (model_index[sa], model_index[sb]);
         let j = *pair_joint
@@ -228,12 +293,17 @@ pub fn build_from_blocks(
         }
         joint_contacts[j as usize] += 1;
         any_strength |= law.cohesion > 0.0 || law.tensile_strength > 0.0;
-        let ra_t = transpose(&blocks.rot[ma]);
-        let rb_t = transpose(&blocks.rot[mb]);
         let n = [f.normal.x, f.normal.y, f.normal.z];
         contacts.a.push(ma as u32);
         contacts.b.push(mb as u32);
-        contacts.normal.push(v3::mat_vec(&ra_t, n));
+        contacts.normal.push(n);
+        // b's material point of an LP at p (on a's face) is p + n·gap.
+        contacts.arm_b.push(v3::add(
+            v3::sub(blocks.pos[ma], blocks.pos[mb]),
+            v3::scale(n, f.gap),
+        ));
+        contacts.kn.push(law.kn);
+        contacts.ks.push(law.ks);
         contacts.tan_phi.push(law.tan_phi);
         contacts.loaded_gap.push(1e-9 * f.area.sqrt());
         contacts.joint.push(j);
@@ -248,14 +318,8 @@ pub fn build_from_blocks(
         };
         for g in &lumped_points(&f.polygon, rule, refine) {
             let p = [g.position.x, g.position.y, g.position.z];
-            let pb = v3::add(p, v3::scale(n, f.gap));
             let (kn, ks) = (law.kn * g.area, law.ks * g.area);
-            lps.push(
-                v3::mat_vec(&ra_t, v3::sub(p, blocks.pos[ma])),
-                v3::mat_vec(&rb_t, v3::sub(pb, blocks.pos[mb])),
-                kn,
-                ks,
-            );
+            lps.push(v3::sub(p, blocks.pos[ma]), g.area);
             if strength {
                 lps.cohesion.push(law.cohesion * g.area);
                 lps.tension.push(law.tensile_strength * g.area);
@@ -275,7 +339,7 @@ pub fn build_from_blocks(
         }
         // Pad to whole lane groups with inert points.
         while lps.len() % LANES != 0 {
-            lps.push([0.0; 3], [0.0; 3], 0.0, 0.0);
+            lps.push([0.0; 3], 0.0);
             if strength {
                 lps.cohesion.push(0.0);
                 lps.tension.push(0.0);
@@ -287,6 +351,7 @@ pub fn build_from_blocks(
         }
         contacts.lp_start.push(lps.len() as u32);
     }
+    memtrace("lumped points built, faces released");
     let nc = contacts.a.len();
     contacts.force = vec![[0.0; 3]; nc];
     contacts.moment_a = vec![[0.0; 3]; nc];
@@ -327,13 +392,6 @@ pub fn build_from_blocks(
     blocks.gather_start = counts;
     blocks.gather = gather;
 
-    let free_vol: f64 = order[..n_free].iter().map(|&s| props[s].volume).sum();
-    let length_scale = if n_free > 0 {
-        (free_vol / n_free as f64).cbrt()
-    } else {
-        1.0
-    };
-
     for (j, name) in joint_names.iter().enumerate() {
         if joint_contacts[j] == 0
             && (name != &scene.contacts.joint || nc > 0)
@@ -348,6 +406,7 @@ pub fn build_from_blocks(
         warnings.push("no contact faces were found: every free block moves freely".into());
     }
 
+    memtrace("gather lists built");
     let plan = StepPlan {
         rotation: scene.control.rotation,
         cohesion: any_strength,
@@ -372,7 +431,7 @@ pub fn build_from_blocks(
             mass_damping: Vec::new(),
         },
         plan,
-        ids: specs.iter().map(|b| b.id.clone()).collect(),
+        ids,
         fixed,
         model_index,
         joint_names,
@@ -381,7 +440,6 @@ pub fn build_from_blocks(
         initial_elastic_energy: elastic0,
         length_scale,
         warnings,
-        inertia_world,
         order,
         generated: None,
     };
@@ -434,13 +492,14 @@ impl Built {
         let c = &m.contacts;
         for ci in 0..c.a.len() {
             let (ia, ib) = (c.a[ci] as usize, c.b[ci] as usize);
-            let n = Vector3::from(v3::mat_vec(&m.blocks.rot[ia], c.normal[ci]));
+            let n = Vector3::from(m.normal(ci));
             let nn = n * n.transpose();
             for l in c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize {
-                let k = nn * m.lps.kn[l] + (Matrix3::identity() - nn) * m.lps.ks[l];
-                for (s, r) in [(ia, m.lps.ra(l)), (ib, m.lps.rb(l))] {
+                let k = nn * m.lp_kn(ci, l) + (Matrix3::identity() - nn) * m.lp_ks(ci, l);
+                let (arm_a, arm_b) = m.arms(ci, l);
+                for (s, r) in [(ia, arm_a), (ib, arm_b)] {
                     if s < n_free {
-                        let arm = Vector3::from(v3::mat_vec(&m.blocks.rot[s], r));
+                        let arm = Vector3::from(r);
                         let x = arm.cross_matrix();
                         kt[s] += k;
                         kr[s] += x.transpose() * k * x;
@@ -452,7 +511,7 @@ impl Built {
             .map(|s| {
                 DampingMatrices::new(
                     m.blocks.mass[s],
-                    &self.inertia_world[s],
+                    &set_up_inertia(&m.blocks, s),
                     &kt[s],
                     &kr[s],
                     zeta,
@@ -464,13 +523,20 @@ impl Built {
     }
 }
 
+/// World inertia tensor of free block `s` at set-up, R0·diag(I)·R0ᵀ, kg·m² (not stored: a
+/// million blocks would keep 72 MB for the damping matrices' set-up alone).
+fn set_up_inertia(b: &BlockState, s: usize) -> Matrix3<f64> {
+    let r = Matrix3::from_row_slice(&v3::q_to_mat(b.quat0[s]));
+    r * Matrix3::from_diagonal(&Vector3::from(b.inertia[s])) * r.transpose()
+}
+
 /// Warns where a free block resting on a single face would stand on moments but its lumped
 /// points put its weight outside their support (see [`crate::contact::support`]).
 fn support_warnings(
     faces: &[crate::contact::ContactFace],
     props: &[crate::geometry::MassProperties],
     fixed: &[bool],
-    specs: &[BlockSpec],
+    ids: &[String],
     scene: &Scene,
     warnings: &mut Vec<String>,
 ) {
@@ -480,7 +546,7 @@ fn support_warnings(
     if gl == 0.0 {
         return;
     }
-    let mut supports: Vec<Vec<usize>> = vec![Vec::new(); specs.len()];
+    let mut supports: Vec<Vec<usize>> = vec![Vec::new(); ids.len()];
     for (k, f) in faces.iter().enumerate() {
         for (s, sign) in [(f.b, 1.0), (f.a, -1.0)] {
             if !fixed[s] && (f.normal * sign).dot(&g) < -0.1 * gl {
@@ -509,7 +575,7 @@ fn support_warnings(
             };
             warnings.push(format!(
                 "block \"{}\": its weight acts inside its contact face with \"{}\" but outside the support of the face's lumped points, so the LP model topples where the exact block would stand on moments; {cure}",
-                specs[s].id, specs[other].id
+                ids[s], ids[other]
             ));
         }
     }
@@ -523,9 +589,11 @@ fn any_strength_possible(scene: &Scene) -> bool {
         .any(|j| j.cohesion > 0.0 || j.tensile_strength > 0.0)
 }
 
-fn transpose(m: &[f64; 9]) -> [f64; 9] {
-    [m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]
-}
+/// Contact faces turned into lumped points between two hand-backs of the faces' memory.
+const FACE_BATCH: usize = 1 << 16;
+
+/// The turn of every block at set-up.
+const IDENTITY: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 
 /// Principal moments and the orientation quaternion (principal frame → world) of a world
 /// inertia tensor; the frame is right-handed.
@@ -555,6 +623,18 @@ fn middle_axis(m: [f64; 3]) -> u8 {
 /// grid, ~1 GB) back to the operating system before the model's large arrays are touched, so
 /// that the set-up's peak memory is the contact faces plus the model, not plus that garbage.
 /// glibc keeps freed small chunks resident otherwise; other allocators need nothing.
+/// With `SLOPEDEM_MEMTRACE` set, prints the resident and peak memory (MiB) after a set-up
+/// stage to stderr: where the set-up's memory goes (`slopedem bench grid`, README).
+pub(crate) fn memtrace(stage: &str) {
+    if std::env::var_os("SLOPEDEM_MEMTRACE").is_some() {
+        eprintln!(
+            "memtrace {stage}: rss {} MiB, peak {} MiB",
+            crate::bench::rss_bytes() >> 20,
+            crate::bench::peak_rss_bytes() >> 20
+        );
+    }
+}
+
 fn release_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: malloc_trim only returns free pages of the allocator's own heap.

@@ -41,13 +41,14 @@ pub fn frequency_bound(model: &Model, rotation: bool) -> TimeStepBound {
     for ci in 0..c.a.len() {
         let (ia, ib) = (c.a[ci] as usize, c.b[ci] as usize);
         for l in c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize {
-            let k = lp.kn[l].max(lp.ks[l]);
+            let k = model.lp_kn(ci, l).max(model.lp_ks(ci, l));
             let d = if has_damping {
                 lp.cn[l].max(lp.cs[l])
             } else {
                 0.0
             };
-            for (s, r) in [(ia, lp.ra(l)), (ib, lp.rb(l))] {
+            let (arm_a, arm_b) = model.arms(ci, l);
+            for (s, r) in [(ia, arm_a), (ib, arm_b)] {
                 if s < n_free {
                     let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
                     let i_min = b.inertia[s][0].min(b.inertia[s][1]).min(b.inertia[s][2]);
