@@ -81,7 +81,7 @@ fn run(args: RunArgs) -> ExitCode {
         max_wall_seconds: None,
     };
     let result =
-        match slopedem::analysis::run(&scene, &options, &mut slopedem::analysis::NoObserver) {
+        match slopedem::analysis::run_owned(scene, &options, &mut slopedem::analysis::NoObserver) {
             Ok(r) => r,
             Err(slopedem::analysis::RunError::Scene(e)) => {
                 eprintln!("slopedem run: scene rejected: {e}");

@@ -166,6 +166,31 @@ pub fn run_dynamic(
 ) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
     let p = prepare(scene)?;
+    run_prepared(scene, p, options, observer, t0)
+}
+
+/// [`run_dynamic`] for a caller that owns its scene: the block list is taken out of `scene`
+/// and released during set-up ([`prepare_taking_blocks`]). The result is the same, except
+/// that `diagnostics.settings.scene_hash` is the caller's to set (the scene is no longer
+/// whole); [`super::run_owned`] does.
+pub fn run_dynamic_taking_blocks(
+    scene: &mut Scene,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<ResultDoc, RunError> {
+    let t0 = Instant::now();
+    let p = prepare_taking_blocks(scene)?;
+    run_prepared(scene, p, options, observer, t0)
+}
+
+/// The step loop and the result document of a prepared scene.
+fn run_prepared(
+    scene: &Scene,
+    p: Prepared,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+    t0: Instant,
+) -> Result<ResultDoc, RunError> {
     let run = step_loop(
         scene,
         p.built,

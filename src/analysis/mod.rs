@@ -96,13 +96,7 @@ pub fn run(
     options: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<ResultDoc, RunError> {
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = options.threads {
-        builder = builder.num_threads(t.max(1));
-    }
-    let pool = builder
-        .build()
-        .map_err(|e| RunError::ThreadPool(e.to_string()))?;
+    let pool = thread_pool(options)?;
     pool.install(|| {
         let mut doc = match scene.control.analysis {
             Analysis::Dynamic => dynamic::run_dynamic(scene, options, observer),
@@ -111,6 +105,39 @@ pub fn run(
         attach_kinematics(scene, &mut doc);
         Ok(doc)
     })
+}
+
+/// [`run`] for a caller that owns its scene (`slopedem run`, the service's workers): a dynamic
+/// analysis of a scene with a block list releases the list once the model is built, since
+/// the run needs only the model; for a million blocks that is ~300 MB less held through the
+/// run. The result document is the same as [`run`]'s, scene hash included.
+pub fn run_owned(
+    mut scene: Scene,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<ResultDoc, RunError> {
+    if scene.control.analysis != Analysis::Dynamic || scene.blocks.is_none() {
+        return run(&scene, options, observer);
+    }
+    let hash = scene.canonical_hash();
+    let pool = thread_pool(options)?;
+    pool.install(|| {
+        let mut doc = dynamic::run_dynamic_taking_blocks(&mut scene, options, observer)?;
+        doc.diagnostics.settings.scene_hash = hash;
+        attach_kinematics(&scene, &mut doc);
+        Ok(doc)
+    })
+}
+
+/// The thread pool a run works in (`options.threads`, else one thread per core).
+fn thread_pool(options: &RunOptions) -> Result<rayon::ThreadPool, RunError> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = options.threads {
+        builder = builder.num_threads(t.max(1));
+    }
+    builder
+        .build()
+        .map_err(|e| RunError::ThreadPool(e.to_string()))
 }
 
 /// Share by which the strength-reduction factor and the lowest limit-equilibrium factor may
@@ -157,6 +184,44 @@ fn attach_kinematics(scene: &Scene, doc: &mut ResultDoc) {
 mod tests {
     use super::*;
     use crate::scene::parse_scene;
+
+    /// A result document as JSON without its wall-clock timings (`*_seconds`).
+    fn without_timings(doc: &ResultDoc) -> serde_json::Value {
+        fn strip(v: &mut serde_json::Value) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    m.retain(|k, _| !k.ends_with("_seconds"));
+                    m.values_mut().for_each(strip);
+                }
+                serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+                _ => {}
+            }
+        }
+        let mut v = serde_json::to_value(doc).expect("result serialises");
+        strip(&mut v);
+        v
+    }
+
+    #[test]
+    fn an_owned_scene_gives_the_same_result_with_its_block_list_released() {
+        let scene = parse_scene(include_str!("../../examples/stack-of-five.json")).expect("scene");
+        let borrowed = run(&scene, &RunOptions::default(), &mut NoObserver).expect("run");
+        let owned = run_owned(scene.clone(), &RunOptions::default(), &mut NoObserver).expect("run");
+        assert_eq!(without_timings(&owned), without_timings(&borrowed));
+        assert_eq!(
+            owned.diagnostics.settings.scene_hash,
+            scene.canonical_hash(),
+            "the hash is the whole scene's"
+        );
+        // The owned path really takes the list: the set-up sees no blocks in the scene.
+        let mut taken = scene.clone();
+        let p = dynamic::prepare_taking_blocks(&mut taken).expect("prepare");
+        assert!(taken.blocks.is_none());
+        assert_eq!(
+            p.built.ids.len(),
+            scene.blocks.as_ref().map_or(0, |b| b.len())
+        );
+    }
 
     /// examples/planar-slope.json (one 35/090 plane daylighting, φ 30, c 0) as `analysis`.
     fn planar_slope(analysis: &str) -> Scene {

@@ -1,5 +1,5 @@
 //! The queue's consumers: `--workers N` tasks, each claiming one job at a time and running its
-//! solver on a blocking thread (`spawn_blocking`), where [`crate::analysis::run`] enters its own
+//! solver on a blocking thread (`spawn_blocking`), where [`crate::analysis::run_owned`] enters its own
 //! rayon pool of `--threads` threads, so solver threads never starve tokio; meanwhile a writer
 //! task stores the job's history in batched transactions.
 //!
@@ -168,7 +168,7 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
             threads: Some(config.threads),
             max_wall_seconds: limit.map(|l| l.0),
         };
-        let result = crate::analysis::run(&scene, &options, &mut observer);
+        let result = crate::analysis::run_owned(scene, &options, &mut observer);
         SolverOutput {
             limit,
             result,
