@@ -192,11 +192,19 @@ macro_rules! lane_group {
         let limit = coh.add(s(g.mu).mul(fn_el.max(zero)));
         let s2 = fsx.mul(fsx).add(fsy.mul(fsy)).add(fsz.mul(fsz));
         let slip: $M = s2.gt(limit.mul(limit));
-        let mag = s2.sqrt();
         let keep = $V::select(open, zero, one);
-        let sc = $V::select(slip, limit.div(mag), one).mul(keep);
-        // Work of the plastic slip (|F_trial| − limit)/ks at the limit force.
-        let dw = $V::select(slip.and_not(open), limit.mul(mag.sub(limit)).div(ksl), zero);
+        // The return to the Mohr–Coulomb limit and its work (|F_trial| − limit)/ks at the
+        // limit force; the square root and the divisions (the longest latencies of the group)
+        // only when a lane slips. Without slip the values are exactly `keep` and 0.
+        let (sc, dw) = if slip.any() {
+            let mag = s2.sqrt();
+            (
+                $V::select(slip, limit.div(mag), one).mul(keep),
+                $V::select(slip.and_not(open), limit.mul(mag.sub(limit)).div(ksl), zero),
+            )
+        } else {
+            (keep, zero)
+        };
         fsx = fsx.mul(sc);
         fsy = fsy.mul(sc);
         fsz = fsz.mul(sc);

@@ -100,6 +100,11 @@ impl M4 {
     pub(crate) unsafe fn to_array(self) -> [bool; 4] {
         self.0
     }
+    /// Whether any lane is set.
+    #[inline(always)]
+    pub(crate) unsafe fn any(self) -> bool {
+        self.0.iter().any(|&b| b)
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -221,6 +226,12 @@ mod avx {
         pub(crate) unsafe fn to_array(self) -> [bool; 4] {
             let bits = _mm256_movemask_pd(self.0);
             [bits & 1 != 0, bits & 2 != 0, bits & 4 != 0, bits & 8 != 0]
+        }
+        /// Whether any lane is set.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub(crate) unsafe fn any(self) -> bool {
+            _mm256_movemask_pd(self.0) != 0
         }
     }
 }
