@@ -77,7 +77,8 @@ pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built,
 /// Builds the model of a validated scene whose block list the caller hands over: the list is
 /// taken out of `scene` (which keeps everything else) and released as soon as the polyhedra
 /// are built, so that it is not resident through contact detection and the run. For callers
-/// that own their scene (`slopedem bench grid`); the result is the same as [`build_model`]'s.
+/// that own their scene (`slopedem bench grid`, [`crate::analysis::run_owned`]); the model is
+/// the same as [`build_model`]'s.
 pub fn build_model_taking_blocks(
     scene: &mut Scene,
     mass_damping_dt: Option<f64>,
