@@ -61,6 +61,18 @@ fn main() -> ExitCode {
     }
 }
 
+/// Writes a result document as pretty JSON and a final newline.
+fn write_result(
+    result: &slopedem::result::ResultDoc,
+    out: impl std::io::Write,
+) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::BufWriter::new(out);
+    serde_json::to_writer_pretty(&mut out, result)?;
+    out.write_all(b"\n")?;
+    out.flush()
+}
+
 fn run(args: RunArgs) -> ExitCode {
     let text = match std::fs::read_to_string(&args.scene) {
         Ok(t) => t,
@@ -76,6 +88,8 @@ fn run(args: RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // The document text is not needed once parsed (a million-block scene is ~150 MB of it).
+    drop(text);
     let options = slopedem::analysis::RunOptions {
         threads: args.threads,
         max_wall_seconds: None,
@@ -92,15 +106,17 @@ fn run(args: RunArgs) -> ExitCode {
                 return ExitCode::FAILURE;
             }
         };
-    let json = serde_json::to_string_pretty(&result).expect("result serialises");
-    match args.out {
-        Some(path) => {
-            if let Err(e) = std::fs::write(&path, json + "\n") {
-                eprintln!("slopedem run: cannot write {}: {e}", path.display());
-                return ExitCode::FAILURE;
-            }
+    // Streamed to the destination: a million-block result is ~430 MB of text, not held whole.
+    let written = match &args.out {
+        Some(path) => std::fs::File::create(path).and_then(|f| write_result(&result, f)),
+        None => write_result(&result, std::io::stdout().lock()),
+    };
+    if let Err(e) = written {
+        match &args.out {
+            Some(path) => eprintln!("slopedem run: cannot write {}: {e}", path.display()),
+            None => eprintln!("slopedem run: cannot write the result: {e}"),
         }
-        None => println!("{json}"),
+        return ExitCode::FAILURE;
     }
     ExitCode::SUCCESS
 }

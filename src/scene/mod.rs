@@ -562,10 +562,92 @@ impl Scene {
         serde_json::to_string(&v).expect("value serialises")
     }
 
-    /// SHA-256 of [`Scene::canonical_json`], hex.
+    /// SHA-256 of [`Scene::canonical_json`], hex. The block list is fed to the hash one block
+    /// at a time, so a million-block scene never exists as one JSON value for it (~1.5 GB).
     pub fn canonical_hash(&self) -> String {
         use sha2::{Digest, Sha256};
-        let digest = Sha256::digest(self.canonical_json().as_bytes());
-        digest.iter().map(|b| format!("{b:02x}")).collect()
+        let mut h = Sha256::new();
+        self.write_canonical(&mut |bytes| h.update(bytes));
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    /// Feeds [`Scene::canonical_json`] to `out` in pieces. With sorted keys `"blocks"` is the
+    /// first key of the document, so the canonical form of the scene with an empty block list
+    /// starts `{"blocks":[]` and the blocks' own canonical forms go between those brackets.
+    fn write_canonical(&self, out: &mut dyn FnMut(&[u8])) {
+        let Some(blocks) = &self.blocks else {
+            out(self.canonical_json().as_bytes());
+            return;
+        };
+        let shell = Scene {
+            version: self.version,
+            label: self.label.clone(),
+            gravity: self.gravity,
+            materials: self.materials.clone(),
+            joints: self.joints.clone(),
+            blocks: Some(Vec::new()),
+            slope: self.slope.clone(),
+            contacts: self.contacts.clone(),
+            control: self.control.clone(),
+        }
+        .canonical_json();
+        let Some(rest) = shell.strip_prefix("{\"blocks\":[]") else {
+            out(self.canonical_json().as_bytes());
+            return;
+        };
+        out(b"{\"blocks\":[");
+        for (i, b) in blocks.iter().enumerate() {
+            if i > 0 {
+                out(b",");
+            }
+            let v = serde_json::to_value(b).expect("block serialises");
+            out(serde_json::to_string(&v)
+                .expect("value serialises")
+                .as_bytes());
+        }
+        out(b"]");
+        out(rest.as_bytes());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// SHA-256 of the whole canonical document, the definition the streamed hash must keep.
+    fn whole_hash(scene: &Scene) -> String {
+        use sha2::{Digest, Sha256};
+        Sha256::digest(scene.canonical_json().as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
+    }
+
+    #[test]
+    fn the_streamed_scene_hash_is_the_hash_of_the_canonical_document() {
+        for text in [
+            include_str!("../../examples/stack-of-five.json"),
+            include_str!("../../examples/sliding-block.json"),
+            include_str!("../../examples/toppling-column.json"),
+            include_str!("../../examples/wedge-slope.json"),
+        ] {
+            let scene = parse_scene(text).expect("example");
+            assert_eq!(
+                scene.canonical_hash(),
+                whole_hash(&scene),
+                "{}",
+                scene.label
+            );
+            // The streamed path (not its fallback) runs for block scenes: "blocks" comes first.
+            if scene.blocks.is_some() {
+                assert!(scene.canonical_json().starts_with("{\"blocks\":[{"));
+            }
+        }
+        // It sees every block: changing one changes the hash.
+        let mut scene = parse_scene(include_str!("../../examples/stack-of-five.json")).unwrap();
+        let before = scene.canonical_hash();
+        scene.blocks.as_mut().unwrap()[2].id.push('x');
+        assert_ne!(scene.canonical_hash(), before);
+        assert_eq!(scene.canonical_hash(), whole_hash(&scene));
     }
 }

@@ -160,6 +160,8 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
                 }
             }
         };
+        // Only the parsed scene is needed from here on (run_owned releases its block list too).
+        drop(text);
         let limit = wall_limit(&config, &scene);
         if let Some(d) = limit.and_then(|(s, _)| Duration::try_from_secs_f64(s).ok()) {
             observer.set_deadline(Instant::now() + d);
