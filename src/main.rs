@@ -88,7 +88,7 @@ fn run(args: RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    // The document text is not needed once parsed (a million-block scene is ~150 MB of it).
+    // The document text is not needed once parsed (a million box blocks are ~85 MB of it).
     drop(text);
     let options = slopedem::analysis::RunOptions {
         threads: args.threads,
