@@ -207,35 +207,25 @@ fn cube(joint: Value, theta: f64, size: [f64; 3], max_steps: u64) -> Value {
     .value()
 }
 
-/// An n×n×n grid of unit cubes on a fixed base (kn 1e10, ks 5e9, φ 30°).
+/// The bench grid ([`super::grid::grid_scene`]: n×n×n unit cubes on a fixed base, kn 1e10,
+/// ks 5e9, φ 30°) as a scene document with `control`, and with seeded random velocities and
+/// spins (±0.05 m/s, ±0.05 rad/s) when `velocities` gives a seed.
 pub fn grid_value(n: usize, control: Value, velocities: Option<u64>) -> Value {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(velocities.unwrap_or(0));
-    let nf = n as f64;
-    let mut blocks = vec![json!({"id": "base", "material": "rock", "fixed": true,
-        "box": {"center": [nf / 2.0, nf / 2.0, -0.5], "size": [nf + 2.0, nf + 2.0, 1.0]}})];
-    for k in 0..n {
-        for j in 0..n {
-            for i in 0..n {
-                let mut b = json!({"id": format!("g{i}_{j}_{k}"), "material": "rock",
-                    "box": {"center": [i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5], "size": [1, 1, 1]}});
-                if velocities.is_some() {
-                    let v: Vec<f64> = (0..3).map(|_| rng.random_range(-0.05..0.05)).collect();
-                    let w: Vec<f64> = (0..3).map(|_| rng.random_range(-0.05..0.05)).collect();
-                    b["velocity"] = json!(v);
-                    b["angular_velocity"] = json!(w);
-                }
-                blocks.push(b);
-            }
+    let mut v =
+        serde_json::to_value(super::grid::grid_scene(n, n, n, 1)).expect("scene serialises");
+    v["label"] = json!(format!("{n}x{n}x{n} grid"));
+    v["control"] = control;
+    if let Some(seed) = velocities {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let blocks = v["blocks"].as_array_mut().expect("a block list");
+        for b in blocks.iter_mut().filter(|b| b["fixed"] != json!(true)) {
+            let v: Vec<f64> = (0..3).map(|_| rng.random_range(-0.05..0.05)).collect();
+            let w: Vec<f64> = (0..3).map(|_| rng.random_range(-0.05..0.05)).collect();
+            b["velocity"] = json!(v);
+            b["angular_velocity"] = json!(w);
         }
     }
-    json!({
-        "version": 1, "label": format!("{n}x{n}x{n} grid"),
-        "gravity": [0, 0, -9.81],
-        "materials": {"rock": {"density": 2600.0}},
-        "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": 30}},
-        "blocks": blocks,
-        "control": control,
-    })
+    v
 }
 
 /// The scenes of the bench.
