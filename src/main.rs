@@ -23,9 +23,26 @@ enum Command {
     /// Run a scene in-process and write the result document.
     Run(RunArgs),
     /// Start the REST service.
-    Serve(slopedem::service::ServeArgs),
+    Serve(slopedem::ServeArgs),
     /// Benchmarks.
-    Bench(slopedem::bench::BenchArgs),
+    Bench(BenchArgs),
+}
+
+/// `slopedem bench` arguments.
+#[derive(clap::Args)]
+struct BenchArgs {
+    #[command(subcommand)]
+    which: BenchCommand,
+}
+
+/// The solver's benchmarks (`slopedem-bench`) and the service's.
+#[derive(Subcommand)]
+enum BenchCommand {
+    #[command(flatten)]
+    Solver(slopedem_bench::BenchCommand),
+    /// Requests per second of the service's routes and the energy store's write/read time
+    /// (issue 3).
+    Http(slopedem::bench_http::BenchHttpArgs),
 }
 
 #[derive(clap::Args)]
@@ -44,14 +61,14 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => run(args),
-        Command::Serve(args) => match slopedem::service::serve(args) {
+        Command::Serve(args) => match slopedem::serve(args) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("slopedem serve: {e:#}");
                 ExitCode::FAILURE
             }
         },
-        Command::Bench(args) => match slopedem::bench::main(args) {
+        Command::Bench(args) => match bench(args.which) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("slopedem bench: {e:#}");
@@ -61,9 +78,16 @@ fn main() -> ExitCode {
     }
 }
 
+fn bench(which: BenchCommand) -> anyhow::Result<()> {
+    match which {
+        BenchCommand::Solver(b) => slopedem_bench::main(&b),
+        BenchCommand::Http(h) => slopedem::bench_http::bench_http(h),
+    }
+}
+
 /// Writes a result document as pretty JSON and a final newline.
 fn write_result(
-    result: &slopedem::result::ResultDoc,
+    result: &slopedem_solver::result::ResultDoc,
     out: impl std::io::Write,
 ) -> std::io::Result<()> {
     use std::io::Write;
@@ -81,7 +105,7 @@ fn run(args: RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let scene = match slopedem::scene::parse_scene(&text) {
+    let scene = match slopedem_solver::scene::parse_scene(&text) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("slopedem run: scene rejected: {e}");
@@ -90,22 +114,25 @@ fn run(args: RunArgs) -> ExitCode {
     };
     // The document text is not needed once parsed (a million box blocks are ~85 MB of it).
     drop(text);
-    let options = slopedem::analysis::RunOptions {
+    let options = slopedem_solver::analysis::RunOptions {
         threads: args.threads,
         max_wall_seconds: None,
     };
-    let result =
-        match slopedem::analysis::run_owned(scene, &options, &mut slopedem::analysis::NoObserver) {
-            Ok(r) => r,
-            Err(slopedem::analysis::RunError::Scene(e)) => {
-                eprintln!("slopedem run: scene rejected: {e}");
-                return ExitCode::from(2);
-            }
-            Err(e) => {
-                eprintln!("slopedem run: {e}");
-                return ExitCode::FAILURE;
-            }
-        };
+    let result = match slopedem_solver::analysis::run_owned(
+        scene,
+        &options,
+        &mut slopedem_solver::analysis::NoObserver,
+    ) {
+        Ok(r) => r,
+        Err(slopedem_solver::analysis::RunError::Scene(e)) => {
+            eprintln!("slopedem run: scene rejected: {e}");
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            eprintln!("slopedem run: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
     // Streamed to the destination: a million-block result is ~430 MB of text, not held whole.
     let written = match &args.out {
         Some(path) => std::fs::File::create(path).and_then(|f| write_result(&result, f)),

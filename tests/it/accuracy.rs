@@ -4,8 +4,8 @@
 //! 2^-r for the toppling threshold), the 1% gate at dt_factor 0.1, and that no extreme scene
 //! gives a NaN, a panic or a false `diverged`.
 
-use slopedem::bench::accuracy::{self, AccuracyConfig, Record};
-use slopedem::bench::stability::{self, StabilityConfig};
+use slopedem_bench::accuracy::{self, AccuracyConfig, Record};
+use slopedem_bench::stability::{self, StabilityConfig};
 
 fn order(recs: &[Record], case: &str) -> f64 {
     let o = accuracy::orders(recs);

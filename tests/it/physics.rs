@@ -2,9 +2,9 @@
 //! it checks and the tolerance the issue gives.
 
 use serde_json::{json, Value};
-use slopedem::analysis::{run, NoObserver, RunOptions};
-use slopedem::result::{Outcome, ResultDoc};
-use slopedem::scene::parse_scene;
+use slopedem_solver::analysis::{run, NoObserver, RunOptions};
+use slopedem_solver::result::{Outcome, ResultDoc};
+use slopedem_solver::scene::parse_scene;
 
 const G: f64 = 9.81;
 
@@ -24,7 +24,7 @@ pub fn run_value(v: &Value, threads: Option<usize>) -> ResultDoc {
     r
 }
 
-fn block<'a>(r: &'a ResultDoc, id: &str) -> &'a slopedem::result::BlockResult {
+fn block<'a>(r: &'a ResultDoc, id: &str) -> &'a slopedem_solver::result::BlockResult {
     r.blocks
         .iter()
         .find(|b| b.id == id)

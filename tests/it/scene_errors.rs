@@ -1,7 +1,7 @@
 //! Every rejection names the JSON path and says what is wrong; `slopedem run` exits 2 with it.
 
 use serde_json::{json, Value};
-use slopedem::scene::{parse_scene, SceneErrorKind};
+use slopedem_solver::scene::{parse_scene, SceneErrorKind};
 
 fn base() -> Value {
     json!({
@@ -183,7 +183,7 @@ fn slopedem_run_writes_the_result_document() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let r: slopedem::result::ResultDoc =
+    let r: slopedem_solver::result::ResultDoc =
         serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
     assert_eq!(r.outcome.as_str(), "unconverged");
     assert!(r.blocks.iter().any(|b| b.id == "b1" && b.sliding));

@@ -4,9 +4,9 @@
 
 use crate::physics::run_value;
 use serde_json::{json, Value};
-use slopedem::analysis::kinematics::kinematics;
-use slopedem::result::{BlockResult, ResultDoc};
-use slopedem::scene::parse_scene;
+use slopedem_solver::analysis::kinematics::kinematics;
+use slopedem_solver::result::{BlockResult, ResultDoc};
+use slopedem_solver::scene::parse_scene;
 
 const G: f64 = 9.81;
 const RHO: f64 = 2600.0;
@@ -435,8 +435,8 @@ fn open_pit_example_generates_runs_and_reports_its_kinematics() {
 #[test]
 fn ten_thousand_block_slope_generates_with_every_block_valid() {
     // The benchmark slope (`slopedem bench slope --blocks 10000` times it).
-    let scene = slopedem::bench::slope::slope_scene(1.45);
-    let (blocks, pairs, gen, _) = slopedem::scene::slope::expand_slope(&scene).unwrap();
+    let scene = slopedem_bench::slope::slope_scene(1.45);
+    let (blocks, pairs, gen, _) = slopedem_solver::scene::slope::expand_slope(&scene).unwrap();
     println!(
         "{} blocks, {} free, {} pairs, smallest {}, thinnest {}",
         blocks.len(),

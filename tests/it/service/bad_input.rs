@@ -370,7 +370,7 @@ async fn a_second_server_on_the_same_database_is_refused() {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg.clone());
-    let err = match slopedem::service::start(cfg.clone()).await {
+    let err = match slopedem::start(cfg.clone()).await {
         Ok(_) => panic!("a second server started on the same file"),
         Err(e) => format!("{e:#}"),
     };

@@ -4,7 +4,7 @@ use super::harness::{
     config, in_process, sliding_block_with, Client, Server, TempDb, SLIDING_BLOCK,
 };
 use serde_json::json;
-use slopedem::result::EnergyRecord;
+use slopedem_solver::result::EnergyRecord;
 use std::time::{Duration, Instant};
 
 /// The sliding block, running until stopped (about a day of simulated time).

@@ -3,7 +3,7 @@
 //! would), and an HTTP client that checks every JSON response against openapi.yaml.
 
 use serde_json::Value;
-use slopedem::service::{start, ServiceConfig};
+use slopedem::{start, ServiceConfig};
 use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -429,15 +429,15 @@ impl Client {
 }
 
 /// The scene run in-process on one thread: what the service must reproduce bit for bit.
-pub fn in_process(scene: &str) -> slopedem::result::ResultDoc {
-    let scene = slopedem::scene::parse_scene(scene).expect("scene parses");
-    slopedem::analysis::run(
+pub fn in_process(scene: &str) -> slopedem_solver::result::ResultDoc {
+    let scene = slopedem_solver::scene::parse_scene(scene).expect("scene parses");
+    slopedem_solver::analysis::run(
         &scene,
-        &slopedem::analysis::RunOptions {
+        &slopedem_solver::analysis::RunOptions {
             threads: Some(1),
             max_wall_seconds: None,
         },
-        &mut slopedem::analysis::NoObserver,
+        &mut slopedem_solver::analysis::NoObserver,
     )
     .expect("run")
 }

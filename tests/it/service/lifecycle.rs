@@ -5,8 +5,8 @@ use super::harness::{
     config, in_process, Client, Server, TempDb, SLIDING_BLOCK, SLIDING_BLOCK_EXPECT,
 };
 use serde_json::Value;
-use slopedem::analysis::{run, RunOptions};
-use slopedem::result::{EnergyRecord, ResultDoc};
+use slopedem_solver::analysis::{run, RunOptions};
+use slopedem_solver::result::{EnergyRecord, ResultDoc};
 use std::time::Duration;
 
 fn bits(v: &Value) -> Vec<u64> {
@@ -225,7 +225,7 @@ struct Collect {
     energy: std::collections::BTreeMap<u32, Vec<EnergyRecord>>,
 }
 
-impl slopedem::analysis::Observer for Collect {
+impl slopedem_solver::analysis::Observer for Collect {
     fn on_energy(&mut self, trial: u32, record: &EnergyRecord) {
         self.energy.entry(trial).or_default().push(*record);
     }
@@ -235,7 +235,7 @@ impl slopedem::analysis::Observer for Collect {
 async fn a_factor_of_safety_job_stores_every_trial_and_the_report() {
     // A cohesive slab on a 30° plane (the FoS physics test's scene), by strength reduction.
     let scene = crate::fos::cohesive_slab_fos_scene().0.to_string();
-    let parsed = slopedem::scene::parse_scene(&scene).expect("scene parses");
+    let parsed = slopedem_solver::scene::parse_scene(&scene).expect("scene parses");
     let mut collect = Collect::default();
     let expected = run(
         &parsed,
@@ -328,7 +328,7 @@ async fn slope_scenes_run_through_the_service_with_kinematics_and_fos() {
     assert!((f.factor - le).abs() < 0.01 * le, "{} vs {le}", f.factor);
 
     // A 10,000-block slope: generated, set up and stepped by a worker; every block listed.
-    let mut big = slopedem::bench::slope::slope_document(1.45);
+    let mut big = slopedem_bench::slope::slope_document(1.45);
     big["control"] = serde_json::json!({ "duration": 1.0, "max_steps": 50, "record_every": 10 });
     let submitted = c.post("/v1/jobs", &[], Some(&big.to_string())).await;
     assert_eq!(submitted.status, 202, "{}", submitted.text);

@@ -3,7 +3,7 @@
 
 use super::harness::{config, spec, Client, Server, TempDb};
 use serde_json::Value;
-use slopedem::service::http::route_table;
+use slopedem::http::route_table;
 use std::collections::BTreeSet;
 
 const METHODS: [&str; 5] = ["get", "post", "put", "delete", "patch"];

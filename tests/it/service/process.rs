@@ -3,7 +3,7 @@
 
 use super::faults::{endless_scene, scene_taking};
 use super::harness::{config, Client, Server, TempDb};
-use slopedem::analysis::{run, NoObserver, RunOptions};
+use slopedem_solver::analysis::{run, NoObserver, RunOptions};
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -144,13 +144,13 @@ async fn after_kill_9_the_next_server_finishes_the_job_with_clean_history() {
         (Some("done"), Some(2)),
         "{job}"
     );
-    let got: Vec<slopedem::result::EnergyRecord> = c
+    let got: Vec<slopedem_solver::result::EnergyRecord> = c
         .all_energy(&id, 100_000)
         .await
         .into_iter()
         .map(|r| serde_json::from_value(r).unwrap())
         .collect();
-    let parsed = slopedem::scene::parse_scene(&scene).unwrap();
+    let parsed = slopedem_solver::scene::parse_scene(&scene).unwrap();
     let expected = run(
         &parsed,
         &RunOptions {

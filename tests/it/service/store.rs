@@ -2,11 +2,11 @@
 //! and that a reader never sees half a batch.
 
 use super::harness::{TempDb, SLIDING_BLOCK};
-use slopedem::result::EnergyRecord;
-use slopedem::service::store::{
+use slopedem::store::{
     EnergyQuery, Finish, JobProgress, JobStatus, JobStore, LeaseState, NewJob, ProgressBatch,
     Requeued, SlideTransition, SqliteStore, Submitted, MAX_ATTEMPTS,
 };
+use slopedem_solver::result::EnergyRecord;
 use std::sync::Arc;
 use uuid::Uuid;
 

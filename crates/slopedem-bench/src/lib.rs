@@ -1,0 +1,96 @@
+//! slopedem-bench: the solver's benchmarks and report writers (`slopedem bench grid | slope |
+//! accuracy | stability`), printing machine-readable JSON lines with the core count. The
+//! service's own benchmark (`slopedem bench http`) lives in the root package.
+
+#![warn(missing_docs)]
+
+pub mod accuracy;
+pub mod grid;
+pub mod harness;
+pub mod slope;
+pub mod stability;
+
+/// The benchmarks.
+#[derive(Debug, Clone, clap::Subcommand)]
+pub enum BenchCommand {
+    /// Grid of unit cubes on a fixed base (contract section 3).
+    Grid(GridArgs),
+    /// Generation and set-up of a jointed slope of about N blocks (issue 6).
+    Slope(SlopeArgs),
+    /// Error against run time on scenes with exact answers (issue 4): writes
+    /// docs/accuracy.md and docs/accuracy.svg.
+    Accuracy(AccuracyArgs),
+    /// Stiff and extreme scenes, measured stability limit (issue 4): writes docs/stability.md.
+    Stability(StabilityArgs),
+}
+
+/// `slopedem bench slope` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SlopeArgs {
+    /// Target number of blocks (the joint spacing is chosen to give about this many).
+    #[arg(long, default_value_t = 10_000)]
+    pub blocks: usize,
+    /// Threads (default all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Also time the kinematic and limit-equilibrium check (it generates the slope again).
+    #[arg(long)]
+    pub kinematics: bool,
+}
+
+/// `slopedem bench accuracy` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct AccuracyArgs {
+    /// Directory for accuracy.md and accuracy.svg.
+    #[arg(long, default_value = "docs")]
+    pub out_dir: std::path::PathBuf,
+    /// The reduced sweep of the test suite (three time steps, lp_refine 0..2, short runs).
+    #[arg(long)]
+    pub quick: bool,
+}
+
+/// `slopedem bench stability` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct StabilityArgs {
+    /// Directory for stability.md.
+    #[arg(long, default_value = "docs")]
+    pub out_dir: std::path::PathBuf,
+    /// A reduced run (few steps, no bisection).
+    #[arg(long)]
+    pub quick: bool,
+}
+
+/// `slopedem bench grid` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct GridArgs {
+    /// Blocks along x.
+    #[arg(long)]
+    pub nx: usize,
+    /// Blocks along y.
+    #[arg(long)]
+    pub ny: usize,
+    /// Blocks along z.
+    #[arg(long)]
+    pub nz: usize,
+    /// Steps to time.
+    #[arg(long)]
+    pub steps: u64,
+    /// Threads (default all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Force every optional term into the step loop, to measure what the plan saves.
+    #[arg(long)]
+    pub full_plan: bool,
+}
+
+/// Runs a benchmark subcommand.
+pub fn main(which: &BenchCommand) -> anyhow::Result<()> {
+    match which {
+        BenchCommand::Grid(g) => grid::bench_grid(g),
+        BenchCommand::Slope(s) => slope::bench_slope(s),
+        BenchCommand::Accuracy(a) => accuracy::bench_accuracy(a),
+        BenchCommand::Stability(a) => stability::bench_stability(a),
+    }
+}
+
+pub use slopedem_solver::memory::{peak_rss_bytes, rss_bytes};

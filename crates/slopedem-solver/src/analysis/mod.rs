@@ -1,0 +1,285 @@
+//! Drivers: one dynamic run of a scene and factor-of-safety searches, with the stop criteria of
+//! the seed paper (eq. 24, 25), divergence detection and the result document; and the
+//! kinematic / limit-equilibrium check of slope scenes ([`kinematics`]).
+//!
+//! A caller (the CLI, the service's worker, a benchmark) passes an [`Observer`] that sees the
+//! energy records and slide-flag transitions as they happen and can cancel the run.
+
+pub mod dynamic;
+pub mod fos;
+pub mod kinematics;
+
+use crate::result::{EnergyRecord, ResultDoc};
+use crate::scene::Analysis;
+use crate::scene::{Scene, SceneError};
+
+/// What a caller can tell the running solver after each step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Control {
+    /// Keep going.
+    Continue,
+    /// Stop now; the run ends with [`RunError::Cancelled`].
+    Cancel,
+}
+
+/// Live progress of a run, passed to [`Observer::on_step`] after every step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Steps done.
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Kinetic energy at the last record, J.
+    pub kinetic: f64,
+    /// Strength-reduction trial index (0 for a dynamic run and the equilibrium stage).
+    pub trial: u32,
+    /// Current [stable, failed] bracket of a factor-of-safety search.
+    pub bracket: Option<[f64; 2]>,
+}
+
+/// Sees a run as it happens. Every method has a no-op default.
+pub trait Observer: Send {
+    /// A new energy record (in step order).
+    fn on_energy(&mut self, _trial: u32, _record: &EnergyRecord) {}
+    /// Block `block` (index into the result's block list, id `id`) changed its sliding flag
+    /// at `step`. Flags start false for every block at step 0.
+    fn on_slide_flag(&mut self, _trial: u32, _step: u64, _block: usize, _id: &str, _sliding: bool) {
+    }
+    /// Called after every step; return [`Control::Cancel`] to stop. Keep it cheap (it runs
+    /// every step): rate-limit any I/O inside.
+    fn on_step(&mut self, _progress: &Progress) -> Control {
+        Control::Continue
+    }
+}
+
+/// An observer that ignores everything.
+pub struct NoObserver;
+impl Observer for NoObserver {}
+
+/// How to run, beyond what the scene says.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Threads for the step loop (None: all cores). Results do not depend on it.
+    pub threads: Option<usize>,
+    /// Wall-clock limit in seconds (the smaller of this and `control.max_wall_seconds` applies).
+    pub max_wall_seconds: Option<f64>,
+}
+
+/// Why a run produced no result document.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RunError {
+    /// The scene was rejected during set-up (e.g. a slope that cuts into no blocks).
+    #[error("{0}")]
+    Scene(#[from] SceneError),
+    /// The observer cancelled the run.
+    #[error("cancelled at step {step}")]
+    Cancelled {
+        /// Step at which it stopped.
+        step: u64,
+    },
+    /// The wall-time limit was reached.
+    #[error("wall-time limit of {limit_seconds} s reached at step {step}")]
+    WallTimeExceeded {
+        /// The limit, s.
+        limit_seconds: f64,
+        /// Step at which it stopped.
+        step: u64,
+    },
+    /// The thread pool could not be built.
+    #[error("thread pool: {0}")]
+    ThreadPool(String),
+}
+
+/// Runs a validated scene to its end and returns the result document.
+pub fn run(
+    scene: &Scene,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<ResultDoc, RunError> {
+    let pool = thread_pool(options)?;
+    pool.install(|| {
+        let mut doc = match scene.control.analysis {
+            Analysis::Dynamic => dynamic::run_dynamic(scene, options, observer),
+            Analysis::Fos => fos::run_fos(scene, options, observer),
+        }?;
+        attach_kinematics(scene, &mut doc);
+        Ok(doc)
+    })
+}
+
+/// [`run`] for a caller that owns its scene (`slopedem run`, the service's workers): a dynamic
+/// analysis of a scene with a block list releases the list once the model is built, since
+/// the run needs only the model; for a million blocks that is ~300 MB less held through the
+/// run. The result document is the same as [`run`]'s, scene hash included.
+pub fn run_owned(
+    mut scene: Scene,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<ResultDoc, RunError> {
+    if scene.control.analysis != Analysis::Dynamic || scene.blocks.is_none() {
+        return run(&scene, options, observer);
+    }
+    let hash = scene.canonical_hash();
+    let pool = thread_pool(options)?;
+    pool.install(|| {
+        let mut doc = dynamic::run_dynamic_taking_blocks(&mut scene, options, observer)?;
+        doc.diagnostics.settings.scene_hash = hash;
+        attach_kinematics(&scene, &mut doc);
+        Ok(doc)
+    })
+}
+
+/// The thread pool a run works in (`options.threads`, else one thread per core).
+fn thread_pool(options: &RunOptions) -> Result<rayon::ThreadPool, RunError> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = options.threads {
+        builder = builder.num_threads(t.max(1));
+    }
+    builder
+        .build()
+        .map_err(|e| RunError::ThreadPool(e.to_string()))
+}
+
+/// Share by which the strength-reduction factor and the lowest limit-equilibrium factor may
+/// differ before the result warns (issue 7).
+pub const FOS_LE_DISAGREEMENT: f64 = 0.05;
+
+/// Adds the kinematic and limit-equilibrium check of a slope scene to its result, with a
+/// warning where the strength-reduction factor and the lowest limit-equilibrium factor
+/// disagree by more than [`FOS_LE_DISAGREEMENT`].
+fn attach_kinematics(scene: &Scene, doc: &mut ResultDoc) {
+    let Some(k) = kinematics::kinematics(scene) else {
+        return;
+    };
+    if let Some(e) = k.get("error").and_then(|e| e.as_str()) {
+        doc.diagnostics
+            .warnings
+            .push(format!("kinematics: no limit-equilibrium check ({e})"));
+    }
+    let le = &k["summary"]["min_factor"];
+    // Only a bracketed factor is compared: at either end of the search range it is a bound.
+    let bracketed = doc.fos.as_ref().filter(|f| f.bracket[0] < f.bracket[1]);
+    if let (Some(f), Some(le_f)) = (bracketed, le["factor"].as_f64()) {
+        // Relative to the limit-equilibrium factor; a falling body (0) against the larger.
+        let base = if le_f > 0.0 { le_f } else { f.factor.abs() };
+        let gap = (f.factor - le_f).abs() / base.max(1e-12);
+        if gap > FOS_LE_DISAGREEMENT {
+            let blocks: Vec<&str> = le["blocks"]
+                .as_array()
+                .map(|b| b.iter().filter_map(|x| x.as_str()).collect())
+                .unwrap_or_default();
+            doc.diagnostics.warnings.push(format!(
+                "fos: strength reduction gives {:.3} but limit equilibrium gives {le_f:.3} ({} of block(s) {}), {:.1}% apart: the strength-reduction factor covers the whole slope and progressive or multi-block mechanisms, limit equilibrium one removable body with its neighbours fixed",
+                f.factor,
+                le["mode"].as_str().unwrap_or("?"),
+                blocks.join(", "),
+                100.0 * gap
+            ));
+        }
+    }
+    doc.kinematics = Some(k);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::parse_scene;
+
+    /// A result document as JSON without its wall-clock timings (`*_seconds`).
+    fn without_timings(doc: &ResultDoc) -> serde_json::Value {
+        fn strip(v: &mut serde_json::Value) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    m.retain(|k, _| !k.ends_with("_seconds"));
+                    m.values_mut().for_each(strip);
+                }
+                serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+                _ => {}
+            }
+        }
+        let mut v = serde_json::to_value(doc).expect("result serialises");
+        strip(&mut v);
+        v
+    }
+
+    #[test]
+    fn an_owned_scene_gives_the_same_result_with_its_block_list_released() {
+        let scene =
+            parse_scene(include_str!("../../../../examples/stack-of-five.json")).expect("scene");
+        let borrowed = run(&scene, &RunOptions::default(), &mut NoObserver).expect("run");
+        let owned = run_owned(scene.clone(), &RunOptions::default(), &mut NoObserver).expect("run");
+        assert_eq!(without_timings(&owned), without_timings(&borrowed));
+        assert_eq!(
+            owned.diagnostics.settings.scene_hash,
+            scene.canonical_hash(),
+            "the hash is the whole scene's"
+        );
+        // The owned path really takes the list: the set-up sees no blocks in the scene.
+        let mut taken = scene.clone();
+        let p = dynamic::prepare_taking_blocks(&mut taken).expect("prepare");
+        assert!(taken.blocks.is_none());
+        assert_eq!(
+            p.built.ids.len(),
+            scene.blocks.as_ref().map_or(0, |b| b.len())
+        );
+    }
+
+    /// examples/planar-slope.json (one 35/090 plane daylighting, φ 30, c 0) as `analysis`.
+    fn planar_slope(analysis: &str) -> Scene {
+        let mut v: serde_json::Value =
+            serde_json::from_str(include_str!("../../../../examples/planar-slope.json"))
+                .expect("json");
+        v["control"]["analysis"] = serde_json::json!(analysis);
+        v["control"]["duration"] = serde_json::json!(0.3);
+        v["control"]["fos"] = serde_json::json!({ "tolerance": 0.05, "min": 0.5, "max": 2.0 });
+        parse_scene(&v.to_string()).expect("scene")
+    }
+
+    #[test]
+    fn a_slope_result_carries_kinematics_and_warns_when_the_factors_disagree() {
+        let scene = planar_slope("fos");
+        let mut doc = run(&scene, &RunOptions::default(), &mut NoObserver).expect("run");
+        let k = doc.kinematics.clone().expect("kinematics");
+        let le = k["summary"]["min_factor"]["factor"]
+            .as_f64()
+            .expect("a removable block");
+        let f = doc.fos.as_ref().expect("fos").factor;
+        let compared = |d: &ResultDoc| {
+            d.diagnostics
+                .warnings
+                .iter()
+                .any(|w| w.contains("limit equilibrium gives"))
+        };
+        assert_eq!(compared(&doc), (f - le).abs() > FOS_LE_DISAGREEMENT * le);
+        // Move the factor 10% away: the warning names both numbers.
+        doc.diagnostics.warnings.clear();
+        doc.fos.as_mut().unwrap().factor = 1.1 * le;
+        attach_kinematics(&scene, &mut doc);
+        let w = doc
+            .diagnostics
+            .warnings
+            .iter()
+            .find(|w| w.contains("limit equilibrium gives"))
+            .expect("warning");
+        assert!(
+            w.contains(&format!("{:.3}", 1.1 * le)) && w.contains(&format!("{le:.3}")),
+            "{w}"
+        );
+        // A factor that is only a bound (stable even at fos.max) is not compared.
+        doc.diagnostics.warnings.clear();
+        let f = doc.fos.as_mut().unwrap();
+        f.bracket = [2.0, 2.0];
+        f.factor = 2.0;
+        attach_kinematics(&scene, &mut doc);
+        assert!(!compared(&doc), "{:?}", doc.diagnostics.warnings);
+        // A dynamic run of the same slope carries the report too, with nothing to compare.
+        let dynamic = run(
+            &planar_slope("dynamic"),
+            &RunOptions::default(),
+            &mut NoObserver,
+        )
+        .expect("run");
+        assert_eq!(dynamic.kinematics.as_ref(), Some(&k));
+        assert!(!compared(&dynamic));
+    }
+}

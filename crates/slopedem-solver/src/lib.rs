@@ -1,0 +1,26 @@
+//! slopedem-solver: a face-to-face discrete element solver for rigid convex polyhedral rock
+//! blocks (Li & Wang 2004, "Selection study of computational parameters for DEM in
+//! geomechanics").
+//!
+//! A pure, synchronous library: it knows nothing of HTTP, SQL or async. [`scene`] reads and
+//! validates the scene document, [`geometry`] holds convex polyhedra and their mass
+//! properties, [`contact`] finds the contact faces at set-up and places their lumped points,
+//! [`joint`] resolves joint stiffness and strength, [`dynamics`] compiles a
+//! [`dynamics::StepPlan`] and integrates the motion, [`analysis`] drives a run and its stop
+//! criteria, and [`result`] is the document it returns. The `slopedem` service and CLI and
+//! the `slopedem-bench` benchmarks wrap it.
+
+#![warn(missing_docs)]
+#![deny(unsafe_op_in_unsafe_fn)]
+
+pub mod analysis;
+pub mod contact;
+pub mod dynamics;
+pub mod geometry;
+pub mod joint;
+pub mod memory;
+pub mod result;
+pub mod scene;
+
+/// Version of the solver, stored with every job and printed in every result.
+pub const SOLVER_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -1,0 +1,198 @@
+//! Time series of a job: energy records (JSON or CSV) and slide flags at a step. Both are
+//! readable while the job runs; they grow batch by batch.
+
+use super::error::ApiError;
+use super::params::{JobIdPath, QueryParams};
+use super::views::{EnergyPage, Slides};
+use super::{AppState, Routes};
+use crate::store::{EnergyQuery, JobRecord, JobStatus};
+use axum::extract::State;
+use axum::http::{header, HeaderMap, HeaderName, HeaderValue};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use slopedem_solver::result::EnergyRecord;
+use std::fmt::Write as _;
+
+pub(super) fn routes(r: Routes) -> Routes {
+    r.get("/v1/jobs/{id}/energy", energy)
+        .get("/v1/jobs/{id}/slides", slides)
+}
+
+/// Default page size for JSON.
+pub const ENERGY_DEFAULT_LIMIT: u32 = 1000;
+/// Default page size for CSV (a spreadsheet download wants the whole series).
+pub const ENERGY_CSV_DEFAULT_LIMIT: u32 = 100_000;
+/// Largest page.
+pub const ENERGY_MAX_LIMIT: u32 = 100_000;
+/// Largest trial index accepted.
+const MAX_TRIAL: u32 = 1_000_000;
+/// The CSV header row.
+pub const ENERGY_CSV_HEADER: &str = "step,time,kinetic,kinetic_nonsliding,sliding_blocks";
+/// Response header carrying `next_from_step` for CSV pages.
+const NEXT_FROM_STEP: HeaderName = HeaderName::from_static("x-next-from-step");
+
+async fn load_job(state: &AppState, id: uuid::Uuid) -> Result<JobRecord, ApiError> {
+    state
+        .store
+        .job(id)
+        .await?
+        .ok_or(ApiError::JobNotFound { id: id.to_string() })
+}
+
+/// `GET /v1/jobs/{id}/energy?from_step=&to_step=&limit=&trial=&format=`.
+async fn energy(
+    State(state): State<AppState>,
+    JobIdPath(id): JobIdPath,
+    headers: HeaderMap,
+    params: QueryParams,
+) -> Result<Response, ApiError> {
+    params.allow_only(&["from_step", "to_step", "limit", "trial", "format"])?;
+    let csv = match params.choice("format", &["json", "csv"])? {
+        Some(f) => f == "csv",
+        None => headers
+            .get(header::ACCEPT)
+            .and_then(|v| v.to_str().ok())
+            .is_some_and(|accept| accept.split(',').any(|m| m.trim().starts_with("text/csv"))),
+    };
+    let max = i64::MAX as u64;
+    let from_step = params.u64_in("from_step", 0, max)?.unwrap_or(0);
+    let to_step = params.u64_in("to_step", 0, max)?;
+    if let Some(to) = to_step {
+        if to < from_step {
+            return Err(ApiError::param(
+                "to_step",
+                format!("to_step ({to}) is before from_step ({from_step})"),
+            ));
+        }
+    }
+    let default_limit = if csv {
+        ENERGY_CSV_DEFAULT_LIMIT
+    } else {
+        ENERGY_DEFAULT_LIMIT
+    };
+    let limit = params
+        .u32_in("limit", 1, ENERGY_MAX_LIMIT)?
+        .unwrap_or(default_limit);
+    let trial = params.u32_in("trial", 0, MAX_TRIAL)?.unwrap_or(0);
+
+    // Read the status first: if the job was finished then, every record is already stored.
+    let job = load_job(&state, id).await?;
+    let mut records = state
+        .store
+        .energy(
+            id,
+            EnergyQuery {
+                trial,
+                from_step,
+                to_step,
+                limit: limit + 1,
+            },
+        )
+        .await?;
+    let next_from_step = if records.len() > limit as usize {
+        let next = records[limit as usize].step;
+        records.truncate(limit as usize);
+        Some(next)
+    } else if job.status.is_terminal() {
+        None
+    } else {
+        // More may come: continue after the last record returned.
+        let next = records.last().map_or(from_step, |r| r.step + 1);
+        to_step.is_none_or(|to| next <= to).then_some(next)
+    };
+
+    if csv {
+        let mut body = String::with_capacity(64 * (records.len() + 1));
+        body.push_str(ENERGY_CSV_HEADER);
+        body.push('\n');
+        for r in &records {
+            push_csv_row(&mut body, r);
+        }
+        let mut response =
+            ([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], body).into_response();
+        if let Some(next) = next_from_step {
+            if let Ok(v) = HeaderValue::from_str(&next.to_string()) {
+                response.headers_mut().insert(NEXT_FROM_STEP, v);
+            }
+        }
+        Ok(response)
+    } else {
+        Ok(Json(EnergyPage {
+            job: id.to_string(),
+            trial,
+            records,
+            next_from_step,
+        })
+        .into_response())
+    }
+}
+
+/// One CSV line. Floats use Rust's shortest round-trip form (exponent only for very large or
+/// small values), which every spreadsheet reads back to the same double.
+fn push_csv_row(out: &mut String, r: &EnergyRecord) {
+    let _ = writeln!(
+        out,
+        "{},{:?},{:?},{:?},{}",
+        r.step, r.time, r.kinetic, r.kinetic_nonsliding, r.sliding_blocks
+    );
+}
+
+/// `GET /v1/jobs/{id}/slides?step=&trial=`: the flag of every block at `step` (default: the
+/// last step stored), rebuilt from the stored transitions.
+async fn slides(
+    State(state): State<AppState>,
+    JobIdPath(id): JobIdPath,
+    params: QueryParams,
+) -> Result<Json<Slides>, ApiError> {
+    params.allow_only(&["step", "trial"])?;
+    let step = params.u64_in("step", 0, i64::MAX as u64)?;
+    let trial = params.u32_in("trial", 0, MAX_TRIAL)?.unwrap_or(0);
+    let job = load_job(&state, id).await?;
+    let step = step.unwrap_or(job.progress.step);
+    let p = job.progress;
+    let reached =
+        job.status.is_terminal() || trial < p.trial || (trial == p.trial && step <= p.step);
+    if !reached {
+        return Err(ApiError::StepNotReached {
+            id: id.to_string(),
+            step,
+            trial,
+            reached: p.step,
+        });
+    }
+    let scene_blocks = if job.status == JobStatus::Done {
+        Vec::new()
+    } else {
+        scene_block_ids(&state, id).await?
+    };
+    let blocks = state
+        .store
+        .slide_flags_at(id, trial, step, &scene_blocks)
+        .await?;
+    Ok(Json(Slides {
+        job: id.to_string(),
+        trial,
+        step,
+        sliding_blocks: blocks.iter().filter(|b| b.sliding).count(),
+        blocks,
+    }))
+}
+
+/// Block ids of a scene given in the explicit `blocks` form (a slope form yields none: its
+/// blocks are known once generated).
+async fn scene_block_ids(state: &AppState, id: uuid::Uuid) -> Result<Vec<String>, ApiError> {
+    let Some(text) = state.store.scene(id).await? else {
+        return Ok(Vec::new());
+    };
+    let value: serde_json::Value = serde_json::from_str(&text).unwrap_or(serde_json::Value::Null);
+    Ok(value
+        .get("blocks")
+        .and_then(|b| b.as_array())
+        .map(|blocks| {
+            blocks
+                .iter()
+                .filter_map(|b| b.get("id").and_then(|i| i.as_str()).map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default())
+}

@@ -1,0 +1,112 @@
+//! The JSON shapes the routes return (their schemas are in openapi.yaml, components.schemas).
+
+use crate::store::{BlockFlag, JobProgress, JobRecord};
+use serde::Serialize;
+use slopedem_solver::result::{BlockResult, EnergyRecord};
+
+/// A job as the API shows it (`Job` in openapi.yaml).
+#[derive(Debug, Serialize)]
+pub struct JobView {
+    /// Job id.
+    pub id: String,
+    /// queued | running | done | failed | cancelled.
+    pub status: &'static str,
+    /// The scene's label.
+    pub label: String,
+    /// The result's outcome once done.
+    pub outcome: Option<String>,
+    /// Progress as last flushed by the worker.
+    pub progress: JobProgress,
+    /// Submission time (RFC 3339, UTC).
+    pub created_at: String,
+    /// Start of the current or last attempt.
+    pub started_at: Option<String>,
+    /// End time.
+    pub finished_at: Option<String>,
+    /// Why the job failed or was cancelled.
+    pub error: Option<String>,
+    /// Times a worker has claimed the job.
+    pub attempts: u32,
+    /// A cancel was requested and the worker has not stopped yet (or just has).
+    pub cancel_requested: bool,
+    /// SHA-256 of the scene's canonical JSON.
+    pub scene_hash: String,
+    /// slopedem version that accepted the job.
+    pub solver_version: String,
+}
+
+impl From<JobRecord> for JobView {
+    fn from(j: JobRecord) -> Self {
+        JobView {
+            id: j.id.to_string(),
+            status: j.status.as_str(),
+            label: j.label,
+            outcome: j.outcome,
+            progress: j.progress,
+            created_at: j.created_at,
+            started_at: j.started_at,
+            finished_at: j.finished_at,
+            error: j.error,
+            attempts: j.attempts,
+            cancel_requested: j.cancel_requested,
+            scene_hash: j.scene_hash,
+            solver_version: j.solver_version,
+        }
+    }
+}
+
+/// A page of jobs (`JobList`).
+#[derive(Debug, Serialize)]
+pub struct JobList {
+    /// Jobs, newest first.
+    pub jobs: Vec<JobView>,
+    /// Pass as `cursor` for the next page; null on the last page.
+    pub next_cursor: Option<String>,
+}
+
+/// A page of energy records (`EnergyPage`).
+#[derive(Debug, Serialize)]
+pub struct EnergyPage {
+    /// Job id.
+    pub job: String,
+    /// Strength-reduction trial.
+    pub trial: u32,
+    /// Records in step order.
+    pub records: Vec<EnergyRecord>,
+    /// Where to continue: the next stored record's step, or (while the job runs) the step
+    /// after the last one returned; null when the series is complete and all of it was returned.
+    pub next_from_step: Option<u64>,
+}
+
+/// Final block results (`BlockList`).
+#[derive(Debug, Serialize)]
+pub struct BlockList {
+    /// Job id.
+    pub job: String,
+    /// One entry per block, in scene order.
+    pub blocks: Vec<BlockResult>,
+}
+
+/// Slide flags of every block at one step (`Slides`).
+#[derive(Debug, Serialize)]
+pub struct Slides {
+    /// Job id.
+    pub job: String,
+    /// Strength-reduction trial.
+    pub trial: u32,
+    /// The step.
+    pub step: u64,
+    /// Number of blocks flagged sliding at that step.
+    pub sliding_blocks: usize,
+    /// Every known block with its flag.
+    pub blocks: Vec<BlockFlag>,
+}
+
+/// `GET /healthz` (`Health`).
+#[derive(Debug, Serialize)]
+pub struct Health {
+    /// Always "ok" on a 200.
+    pub status: &'static str,
+    /// slopedem version.
+    pub solver_version: &'static str,
+}

@@ -1,0 +1,286 @@
+//! The service wiring (contract sections 3 and 4): [`start`] joins [`crate::http`],
+//! [`crate::store`] and [`crate::worker`], and is what both `slopedem serve` and the
+//! integration tests run.
+
+use crate::{store, worker};
+use anyhow::Context as _;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::{watch, Notify};
+
+/// Default database file when `--db` is not given.
+pub const DEFAULT_DB: &str = "slopedem-data/slopedem.db";
+
+/// Flags of `slopedem serve`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServeArgs {
+    /// SQLite database file, created if missing.
+    #[arg(long, env = "SLOPEDEM_DB", default_value = DEFAULT_DB)]
+    pub db: PathBuf,
+    /// Address to bind (use 0.0.0.0:8080 in a container).
+    #[arg(long, env = "SLOPEDEM_BIND", default_value = "127.0.0.1:8080")]
+    pub bind: String,
+    /// Jobs run at a time.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=256))]
+    pub workers: u32,
+    /// Solver threads per running job (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub threads: Option<u32>,
+    /// Wall-time limit per job in seconds; a job over it ends as failed (the scene's
+    /// `control.max_wall_seconds` applies too; the smaller wins).
+    #[arg(long, value_parser = positive_seconds)]
+    pub max_job_seconds: Option<f64>,
+    /// Largest accepted request body, MiB.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub max_body_mb: u32,
+    /// When set, every /v1 route requires `Authorization: Bearer <token>` (/healthz stays open).
+    #[arg(long, env = "SLOPEDEM_API_TOKEN", hide_env_values = true)]
+    pub api_token: Option<String>,
+}
+
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("expected a positive number of seconds, got {s:?}")),
+    }
+}
+
+/// Everything [`start`] needs; [`ServiceConfig::new`] gives the defaults of `slopedem serve`.
+#[derive(Debug, Clone)]
+pub struct ServiceConfig {
+    /// SQLite database file.
+    pub db: PathBuf,
+    /// Address to bind; port 0 picks a free one (see [`RunningService::addr`]).
+    pub bind: String,
+    /// Jobs run at a time (0: accept and store jobs, run none).
+    pub workers: usize,
+    /// Solver threads (None: all cores).
+    pub threads: Option<usize>,
+    /// Wall-time limit per job, s.
+    pub max_job_seconds: Option<f64>,
+    /// Largest accepted request body, bytes.
+    pub max_body_bytes: usize,
+    /// Bearer token for /v1 routes.
+    pub api_token: Option<String>,
+    /// How often a running job's history and progress are written.
+    pub flush_interval: Duration,
+    /// How often idle workers look for queued jobs when not woken.
+    pub poll_interval: Duration,
+}
+
+impl ServiceConfig {
+    /// Defaults: 127.0.0.1:8080, one worker, all cores, 64 MiB bodies, no token.
+    pub fn new(db: impl Into<PathBuf>) -> ServiceConfig {
+        ServiceConfig {
+            db: db.into(),
+            bind: "127.0.0.1:8080".to_string(),
+            workers: 1,
+            threads: None,
+            max_job_seconds: None,
+            max_body_bytes: 64 << 20,
+            api_token: None,
+            flush_interval: Duration::from_millis(200),
+            poll_interval: Duration::from_millis(250),
+        }
+    }
+}
+
+impl From<ServeArgs> for ServiceConfig {
+    fn from(a: ServeArgs) -> Self {
+        ServiceConfig {
+            bind: a.bind,
+            workers: a.workers as usize,
+            threads: a.threads.map(|t| t as usize),
+            max_job_seconds: a.max_job_seconds,
+            max_body_bytes: (a.max_body_mb as usize) << 20,
+            api_token: a.api_token.filter(|t| !t.is_empty()),
+            ..ServiceConfig::new(a.db)
+        }
+    }
+}
+
+/// A started service: HTTP server, workers and store. Stop it with
+/// [`RunningService::shutdown`]; merely dropping it leaves its tasks running until the tokio
+/// runtime ends (and releases the database lock).
+pub struct RunningService {
+    addr: SocketAddr,
+    /// Held while the service runs: one server per database file.
+    _db_lock: std::fs::File,
+    store: store::DynStore,
+    stopping: Arc<AtomicBool>,
+    stop_tx: watch::Sender<bool>,
+    server: tokio::task::JoinHandle<std::io::Result<()>>,
+    workers: worker::Workers,
+}
+
+impl RunningService {
+    /// The address the server listens on.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// The store, for inspection.
+    pub fn store(&self) -> &store::DynStore {
+        &self.store
+    }
+
+    /// Clean stop (SIGTERM): stop claiming, cancel running solvers cooperatively and requeue
+    /// their jobs, finish in-flight requests, close the database.
+    pub async fn shutdown(self) -> anyhow::Result<()> {
+        self.stopping.store(true, Ordering::Release);
+        let _ = self.stop_tx.send(true);
+        self.workers.join().await;
+        match tokio::time::timeout(Duration::from_secs(10), self.server).await {
+            Ok(joined) => joined.context("HTTP server task")?.context("HTTP server")?,
+            Err(_) => tracing::warn!("HTTP connections still open after 10 s; closing anyway"),
+        }
+        self.store.close().await?;
+        Ok(())
+    }
+}
+
+/// Creates the database's directory if needed, opens the store (running migrations),
+/// requeues jobs a crashed server left running, binds the address and starts the HTTP server
+/// and the workers.
+pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
+    if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let db_lock = lock_database(&config.db)?;
+    let store = store::open(&config.db)
+        .await
+        .with_context(|| format!("opening {}", config.db.display()))?;
+    let recovery = store
+        .recover_interrupted()
+        .await
+        .context("recovering interrupted jobs")?;
+    if !recovery.requeued.is_empty() || !recovery.failed.is_empty() {
+        tracing::warn!(requeued = ?recovery.requeued, failed = ?recovery.failed, "jobs interrupted by a previous run");
+    }
+    let threads = config
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let listener = tokio::net::TcpListener::bind(&config.bind)
+        .await
+        .with_context(|| format!("binding {}", config.bind))?;
+    let addr = listener.local_addr()?;
+
+    let queue = Arc::new(Notify::new());
+    let stopping = Arc::new(AtomicBool::new(false));
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let state = crate::http::AppState {
+        store: store.clone(),
+        queue: queue.clone(),
+        api_token: config.api_token.as_deref().map(Arc::from),
+        max_body_bytes: config.max_body_bytes,
+    };
+    let app = crate::http::router(state);
+    let mut server_stop = stop_rx.clone();
+    let server = tokio::spawn(async move {
+        axum::serve(listener, app)
+            .with_graceful_shutdown(async move {
+                let _ = server_stop.wait_for(|s| *s).await;
+            })
+            .await
+    });
+    let workers = worker::Workers::spawn(
+        store.clone(),
+        worker::WorkerConfig {
+            workers: config.workers,
+            threads,
+            max_job_seconds: config.max_job_seconds,
+            flush_interval: config.flush_interval,
+            poll_interval: config.poll_interval,
+        },
+        queue,
+        stopping.clone(),
+        stop_rx,
+    );
+    tracing::info!(%addr, db = %config.db.display(), workers = config.workers, threads, "slopedem service started");
+    Ok(RunningService {
+        _db_lock: db_lock,
+        addr,
+        store,
+        stopping,
+        stop_tx,
+        server,
+        workers,
+    })
+}
+
+/// Takes an exclusive lock on `<db>.lock`: start-up recovery requeues every `running` job,
+/// which is only right when no other server is using the same database file. The operating
+/// system releases the lock when the process ends, however it ends.
+fn lock_database(db: &std::path::Path) -> anyhow::Result<std::fs::File> {
+    let mut name = db.as_os_str().to_owned();
+    name.push(".lock");
+    let path = PathBuf::from(name);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .with_context(|| format!("opening {}", path.display()))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
+            "{} is in use by another slopedem server (lock {}); one server per database file",
+            db.display(),
+            path.display()
+        ),
+        Err(std::fs::TryLockError::Error(e)) => {
+            Err(e).with_context(|| format!("locking {}", path.display()))
+        }
+    }
+}
+
+/// `slopedem serve`: runs the service until SIGTERM or Ctrl-C, then stops cleanly.
+pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                tracing_subscriber::EnvFilter::new("info,tower_http=warn,sqlx=warn")
+            }),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
+    let config = ServiceConfig::from(args);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting tokio")?;
+    runtime.block_on(async {
+        let service = start(config).await?;
+        println!("slopedem listening on http://{}", service.addr());
+        wait_for_signal().await;
+        tracing::info!("stopping: no new claims, running jobs go back to the queue");
+        service.shutdown().await
+    })
+}
+
+/// Resolves on SIGTERM or Ctrl-C (SIGINT).
+async fn wait_for_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = term.recv() => {}
+                    _ = tokio::signal::ctrl_c() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}

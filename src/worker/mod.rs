@@ -1,0 +1,390 @@
+//! The queue's consumers: `--workers N` tasks, each claiming one job at a time and running its
+//! solver on a blocking thread (`spawn_blocking`), where [`slopedem_solver::analysis::run_owned`] enters its own
+//! rayon pool of `--threads` threads, so solver threads never starve tokio; meanwhile a writer
+//! task stores the job's history in batched transactions.
+//!
+//! A job attempt ends in exactly one of: done (result stored), failed (reason stored),
+//! cancelled (on request), or requeued (server shutdown, store failure; partial history
+//! removed). Wall-time limits (`--max-job-seconds`, `control.max_wall_seconds`) end it as failed.
+
+mod observer;
+
+pub use observer::{JobObserver, Seen, StopCause, StopFlag};
+
+use crate::store::{
+    ClaimedJob, DynStore, Finish, JobProgress, LeaseState, ProgressBatch, Requeued,
+};
+use slopedem_solver::analysis::{RunError, RunOptions};
+use slopedem_solver::result::ResultDoc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, watch, Notify};
+use tokio::task::JoinHandle;
+
+/// How the workers behave.
+#[derive(Debug, Clone)]
+pub struct WorkerConfig {
+    /// Jobs run at a time.
+    pub workers: usize,
+    /// Solver threads per running job.
+    pub threads: usize,
+    /// Wall-time limit per job, s (`--max-job-seconds`).
+    pub max_job_seconds: Option<f64>,
+    /// How often a running job's history and progress are written.
+    pub flush_interval: Duration,
+    /// How often an idle worker looks for work when not woken.
+    pub poll_interval: Duration,
+}
+
+/// Everything the worker tasks share.
+struct Shared {
+    store: DynStore,
+    config: WorkerConfig,
+    queue: Arc<Notify>,
+    /// Set once on shutdown; read by every running solver's observer.
+    stopping: Arc<AtomicBool>,
+    stop_rx: watch::Receiver<bool>,
+}
+
+/// The running worker tasks.
+pub struct Workers {
+    handles: Vec<JoinHandle<()>>,
+}
+
+impl Workers {
+    /// Starts `config.workers` worker tasks. They stop claiming once `stop` turns true,
+    /// cancel their running solver and give its job back to the queue.
+    pub fn spawn(
+        store: DynStore,
+        config: WorkerConfig,
+        queue: Arc<Notify>,
+        stopping: Arc<AtomicBool>,
+        stop_rx: watch::Receiver<bool>,
+    ) -> Workers {
+        let n = config.workers;
+        let shared = Arc::new(Shared {
+            store,
+            config,
+            queue,
+            stopping,
+            stop_rx,
+        });
+        let handles = (0..n)
+            .map(|i| tokio::spawn(worker_loop(shared.clone(), i)))
+            .collect();
+        Workers { handles }
+    }
+
+    /// Waits for every worker task to end (after shutdown was signalled).
+    pub async fn join(self) {
+        for h in self.handles {
+            if let Err(e) = h.await {
+                tracing::error!(error = %e, "worker task ended abnormally");
+            }
+        }
+    }
+}
+
+async fn worker_loop(shared: Arc<Shared>, n: usize) {
+    let mut stop_rx = shared.stop_rx.clone();
+    loop {
+        if shared.stopping.load(Ordering::Acquire) {
+            break;
+        }
+        match shared.store.claim_next().await {
+            Ok(Some(job)) => {
+                tracing::info!(worker = n, job = %job.lease.id, attempt = job.lease.attempt, "claimed job");
+                run_job(&shared, job).await;
+                continue;
+            }
+            Ok(None) => {}
+            Err(e) => tracing::error!(worker = n, error = %e, "claiming a job failed"),
+        }
+        tokio::select! {
+            _ = shared.queue.notified() => {}
+            _ = tokio::time::sleep(shared.config.poll_interval) => {}
+            _ = stop_rx.changed() => {}
+        }
+    }
+    tracing::debug!(worker = n, "worker stopped");
+}
+
+/// The wall-time limit of a job and where it came from.
+fn wall_limit(
+    config: &WorkerConfig,
+    scene: &slopedem_solver::scene::Scene,
+) -> Option<(f64, &'static str)> {
+    let service = config.max_job_seconds.map(|s| (s, "--max-job-seconds"));
+    let scene = scene
+        .control
+        .max_wall_seconds
+        .map(|s| (s, "control.max_wall_seconds"));
+    match (service, scene) {
+        (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
+        (a, b) => a.or(b),
+    }
+}
+
+/// What the blocking half returns.
+struct SolverOutput {
+    /// The wall-time limit that applied, and where it came from.
+    limit: Option<(f64, &'static str)>,
+    /// The solver's answer (a scene the solver rejects is `RunError::Scene`).
+    result: Result<ResultDoc, RunError>,
+    /// What the observer saw.
+    seen: Seen,
+}
+
+async fn run_job(shared: &Shared, job: ClaimedJob) {
+    let lease = job.lease;
+    let store = &shared.store;
+    let stop = Arc::new(StopFlag::default());
+    let (tx, mut rx) = mpsc::channel::<ProgressBatch>(4);
+    let observer = JobObserver::new(
+        tx,
+        stop.clone(),
+        shared.stopping.clone(),
+        shared.config.flush_interval,
+    );
+    let config = shared.config.clone();
+    let text = job.scene;
+    // Parsing and validation are CPU work too (and must not take a worker task down if they
+    // panic), so they run on the blocking thread with the solver.
+    let solver = tokio::task::spawn_blocking(move || -> SolverOutput {
+        let mut observer = observer;
+        let scene = match slopedem_solver::scene::parse_scene(&text) {
+            Ok(s) => s,
+            Err(e) => {
+                return SolverOutput {
+                    limit: None,
+                    result: Err(RunError::Scene(e)),
+                    seen: Seen::default(),
+                }
+            }
+        };
+        // Only the parsed scene is needed from here on (run_owned releases its block list too).
+        drop(text);
+        let limit = wall_limit(&config, &scene);
+        if let Some(d) = limit.and_then(|(s, _)| Duration::try_from_secs_f64(s).ok()) {
+            observer.set_deadline(Instant::now() + d);
+        }
+        let options = RunOptions {
+            threads: Some(config.threads),
+            max_wall_seconds: limit.map(|l| l.0),
+        };
+        let result = slopedem_solver::analysis::run_owned(scene, &options, &mut observer);
+        SolverOutput {
+            limit,
+            result,
+            seen: observer.finish(),
+        }
+    });
+
+    // The writer: one transaction per batch, fenced by the lease; learns of cancel requests.
+    let mut store_error = None;
+    while let Some(batch) = rx.recv().await {
+        if matches!(stop.get(), StopCause::LeaseLost | StopCause::StoreFailed) {
+            continue; // drain without writing
+        }
+        match store.record_progress(&lease, &batch).await {
+            Ok(LeaseState::Held { cancel_requested }) => {
+                if cancel_requested {
+                    stop.raise(StopCause::Cancel);
+                }
+            }
+            Ok(LeaseState::Lost) => stop.raise(StopCause::LeaseLost),
+            Err(e) => {
+                tracing::error!(job = %lease.id, error = %e, "writing job history failed");
+                stop.raise(StopCause::StoreFailed);
+                store_error = Some(e.to_string());
+            }
+        }
+    }
+
+    let SolverOutput {
+        limit,
+        result,
+        seen,
+    } = match solver.await {
+        Ok(out) => out,
+        Err(e) => {
+            let reason = if e.is_panic() {
+                format!("the solver panicked: {}", panic_text(e.into_panic()))
+            } else {
+                "the solver thread was cancelled".to_string()
+            };
+            tracing::error!(job = %lease.id, %reason, "job failed");
+            end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
+            return;
+        }
+    };
+
+    let cause = stop.get();
+    if cause == StopCause::LeaseLost {
+        tracing::warn!(job = %lease.id, "job no longer held by this worker; its result is dropped");
+        return;
+    }
+    if cause == StopCause::StoreFailed {
+        let reason = format!(
+            "storage error while running: {}",
+            store_error.unwrap_or_default()
+        );
+        requeue(store, &lease, true, &reason).await;
+        return;
+    }
+    match result {
+        Ok(doc) => finish_done(store, &lease, doc, &seen).await,
+        Err(RunError::Cancelled { step }) => match cause {
+            StopCause::Cancel => {
+                let reason = format!("cancelled by request at step {step}");
+                end(
+                    store.finish(&lease, Finish::Cancelled(&reason)).await,
+                    &lease,
+                );
+            }
+            StopCause::Shutdown => {
+                requeue(
+                    store,
+                    &lease,
+                    false,
+                    "requeued: the server shut down while the job ran",
+                )
+                .await;
+            }
+            StopCause::WallTime => {
+                let (limit_s, source) = limit.unwrap_or((0.0, "a wall-time limit"));
+                let reason =
+                    format!("wall-time limit of {limit_s} s ({source}) reached at step {step}");
+                end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
+            }
+            StopCause::None | StopCause::LeaseLost | StopCause::StoreFailed => {
+                let reason = format!("the solver stopped at step {step} without being asked to");
+                end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
+            }
+        },
+        Err(RunError::WallTimeExceeded {
+            limit_seconds,
+            step,
+        }) => {
+            let source = limit.map_or("a wall-time limit", |l| l.1);
+            let reason =
+                format!("wall-time limit of {limit_seconds} s ({source}) reached at step {step}");
+            end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
+        }
+        Err(RunError::Scene(e)) => {
+            let reason = format!("scene rejected at set-up: {e}");
+            end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
+        }
+        Err(e @ RunError::ThreadPool(_)) => {
+            requeue(store, &lease, true, &e.to_string()).await;
+        }
+    }
+}
+
+async fn finish_done(store: &DynStore, lease: &crate::store::Lease, doc: ResultDoc, seen: &Seen) {
+    if !doc.is_finite() {
+        let reason = "the result has non-finite values (NaN or infinity); it was not stored";
+        end(store.finish(lease, Finish::Failed(reason)).await, lease);
+        return;
+    }
+    // A solver that reports energy only in its result (not through the observer) still gets
+    // its series stored, as trial 0.
+    if seen.records.is_empty() && !doc.energy.is_empty() {
+        let batch = ProgressBatch {
+            energy: doc.energy.iter().map(|r| (0, *r)).collect(),
+            slide_flags: Vec::new(),
+            progress: JobProgress {
+                trial: 0,
+                step: doc.steps,
+                time: doc.time,
+                kinetic: 0.0,
+                bracket: None,
+            },
+        };
+        if let Err(e) = store.record_progress(lease, &batch).await {
+            requeue(
+                store,
+                lease,
+                true,
+                &format!("storage error while storing energy: {e}"),
+            )
+            .await;
+            return;
+        }
+    }
+    end(store.finish(lease, Finish::Done(&doc)).await, lease);
+}
+
+async fn requeue(store: &DynStore, lease: &crate::store::Lease, counts: bool, reason: &str) {
+    match store.requeue(lease, counts, reason).await {
+        Ok(Requeued::Queued) => tracing::info!(job = %lease.id, %reason, "job requeued"),
+        Ok(Requeued::Failed) => {
+            tracing::warn!(job = %lease.id, %reason, "job out of attempts; failed")
+        }
+        Ok(Requeued::Lost) => tracing::warn!(job = %lease.id, "job no longer held by this worker"),
+        Err(e) => {
+            tracing::error!(job = %lease.id, error = %e, "requeueing failed; start-up recovery will")
+        }
+    }
+}
+
+fn end(
+    outcome: Result<Option<crate::store::JobStatus>, crate::store::StoreError>,
+    lease: &crate::store::Lease,
+) {
+    match outcome {
+        Ok(Some(status)) => {
+            tracing::info!(job = %lease.id, status = status.as_str(), "job finished")
+        }
+        Ok(None) => {
+            tracing::warn!(job = %lease.id, "job no longer held by this worker; end not recorded")
+        }
+        Err(e) => tracing::error!(job = %lease.id, error = %e, "recording the end of a job failed"),
+    }
+}
+
+fn panic_text(panic: Box<dyn std::any::Any + Send>) -> String {
+    if let Some(s) = panic.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = panic.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_smaller_wall_limit_applies_and_names_its_source() {
+        let scene_json = include_str!("../../examples/sliding-block.json");
+        let mut scene: slopedem_solver::scene::Scene =
+            serde_json::from_str(scene_json).expect("example parses");
+        let mut config = WorkerConfig {
+            workers: 1,
+            threads: 1,
+            max_job_seconds: Some(10.0),
+            flush_interval: Duration::from_millis(200),
+            poll_interval: Duration::from_millis(200),
+        };
+        assert_eq!(
+            wall_limit(&config, &scene),
+            Some((10.0, "--max-job-seconds"))
+        );
+        scene.control.max_wall_seconds = Some(2.0);
+        assert_eq!(
+            wall_limit(&config, &scene),
+            Some((2.0, "control.max_wall_seconds"))
+        );
+        config.max_job_seconds = None;
+        assert_eq!(
+            wall_limit(&config, &scene),
+            Some((2.0, "control.max_wall_seconds"))
+        );
+        scene.control.max_wall_seconds = None;
+        assert_eq!(wall_limit(&config, &scene), None);
+    }
+}

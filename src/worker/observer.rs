@@ -1,0 +1,199 @@
+//! The solver-side half of a job: an [`Observer`] that buffers energy records and slide-flag
+//! transitions, hands them to the job's writer task a few times a second, and stops the
+//! solver cooperatively when asked (cancel, shutdown, wall time, lost lease).
+
+use crate::store::{JobProgress, ProgressBatch, SlideTransition};
+use slopedem_solver::analysis::{Control, Observer, Progress};
+use slopedem_solver::result::EnergyRecord;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+
+/// Flush early when this many records and transitions are buffered, whatever the time.
+const MAX_BUFFERED: usize = 20_000;
+
+/// Why a job's solver was told to stop. The first cause set wins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum StopCause {
+    /// Not asked to stop.
+    None = 0,
+    /// A user cancelled the job.
+    Cancel = 1,
+    /// The server is shutting down.
+    Shutdown = 2,
+    /// The wall-time limit passed.
+    WallTime = 3,
+    /// The job is no longer this worker's (or its writer is gone).
+    LeaseLost = 4,
+    /// The store failed while writing the job's history.
+    StoreFailed = 5,
+}
+
+/// A stop cause shared between the solver thread and the job's writer task.
+#[derive(Debug, Default)]
+pub struct StopFlag(AtomicU8);
+
+impl StopFlag {
+    /// Sets `cause` unless a cause is already set.
+    pub fn raise(&self, cause: StopCause) {
+        let _ = self.0.compare_exchange(
+            StopCause::None as u8,
+            cause as u8,
+            Ordering::AcqRel,
+            Ordering::Acquire,
+        );
+    }
+
+    /// The cause set, if any.
+    pub fn get(&self) -> StopCause {
+        match self.0.load(Ordering::Acquire) {
+            1 => StopCause::Cancel,
+            2 => StopCause::Shutdown,
+            3 => StopCause::WallTime,
+            4 => StopCause::LeaseLost,
+            5 => StopCause::StoreFailed,
+            _ => StopCause::None,
+        }
+    }
+}
+
+/// What the observer saw, returned with the solver's result.
+#[derive(Debug, Clone, Default)]
+pub struct Seen {
+    /// Energy records per trial.
+    pub records: BTreeMap<u32, u64>,
+}
+
+/// The observer a worker passes to [`slopedem_solver::analysis::run`].
+pub struct JobObserver {
+    tx: mpsc::Sender<ProgressBatch>,
+    stop: Arc<StopFlag>,
+    shutdown: Arc<AtomicBool>,
+    deadline: Option<Instant>,
+    flush_every: Duration,
+    last_flush: Instant,
+    batch: ProgressBatch,
+    seen: Seen,
+}
+
+impl JobObserver {
+    /// An observer that sends batches on `tx` every `flush_every`, and stops the solver when
+    /// `stop` is raised or `shutdown` is set.
+    pub fn new(
+        tx: mpsc::Sender<ProgressBatch>,
+        stop: Arc<StopFlag>,
+        shutdown: Arc<AtomicBool>,
+        flush_every: Duration,
+    ) -> JobObserver {
+        JobObserver {
+            tx,
+            stop,
+            shutdown,
+            deadline: None,
+            flush_every,
+            last_flush: Instant::now(),
+            batch: ProgressBatch::default(),
+            seen: Seen::default(),
+        }
+    }
+
+    /// Stops the solver (with [`StopCause::WallTime`]) once `deadline` passes.
+    pub fn set_deadline(&mut self, deadline: Instant) {
+        self.deadline = Some(deadline);
+    }
+
+    /// Sends what is buffered (and the progress now). Blocks while the writer is behind.
+    pub fn flush(&mut self) {
+        self.last_flush = Instant::now();
+        let progress = self.batch.progress;
+        let batch = std::mem::replace(
+            &mut self.batch,
+            ProgressBatch {
+                progress,
+                ..ProgressBatch::default()
+            },
+        );
+        if self.tx.blocking_send(batch).is_err() {
+            // The writer is gone (the server stopped): nothing will be stored, so stop.
+            self.stop.raise(StopCause::LeaseLost);
+        }
+    }
+
+    /// Flushes the rest and returns what was seen; the channel closes when this is dropped.
+    pub fn finish(mut self) -> Seen {
+        self.flush();
+        std::mem::take(&mut self.seen)
+    }
+
+    fn buffered(&self) -> usize {
+        self.batch.energy.len() + self.batch.slide_flags.len()
+    }
+}
+
+impl Observer for JobObserver {
+    fn on_energy(&mut self, trial: u32, record: &EnergyRecord) {
+        // No NaN or infinity is ever stored; a diverging run is reported by its result.
+        if !(record.time.is_finite()
+            && record.kinetic.is_finite()
+            && record.kinetic_nonsliding.is_finite())
+        {
+            return;
+        }
+        self.batch.energy.push((trial, *record));
+        self.batch.progress.kinetic = record.kinetic;
+        *self.seen.records.entry(trial).or_insert(0) += 1;
+    }
+
+    fn on_slide_flag(&mut self, trial: u32, step: u64, block: usize, id: &str, sliding: bool) {
+        let block_index = u32::try_from(block).unwrap_or(u32::MAX);
+        self.batch.slide_flags.push(SlideTransition {
+            trial,
+            step,
+            block_index,
+            block_id: id.to_string(),
+            sliding,
+        });
+    }
+
+    fn on_step(&mut self, progress: &Progress) -> Control {
+        let last = self.batch.progress;
+        self.batch.progress = JobProgress {
+            trial: progress.trial,
+            step: progress.step,
+            time: if progress.time.is_finite() {
+                progress.time
+            } else {
+                last.time
+            },
+            kinetic: if progress.kinetic.is_finite() {
+                progress.kinetic
+            } else {
+                last.kinetic
+            },
+            // A search's bracket only narrows; keep the last one between rounds.
+            bracket: progress
+                .bracket
+                .filter(|b| b.iter().all(|x| x.is_finite()))
+                .or(last.bracket),
+        };
+        if self.shutdown.load(Ordering::Relaxed) {
+            self.stop.raise(StopCause::Shutdown);
+        }
+        let now = Instant::now();
+        if self.deadline.is_some_and(|d| now >= d) {
+            self.stop.raise(StopCause::WallTime);
+        }
+        if self.stop.get() != StopCause::None {
+            return Control::Cancel;
+        }
+        if now.duration_since(self.last_flush) >= self.flush_every
+            || self.buffered() >= MAX_BUFFERED
+        {
+            self.flush();
+        }
+        Control::Continue
+    }
+}
