@@ -568,7 +568,7 @@ pub fn energy_grid(cfg: &StabilityConfig) -> anyhow::Result<Vec<EnergyReport>> {
         let every = (100.0 * cfg.big_factors[0] / factor).round().max(1.0) as u64;
         let t0 = Instant::now();
         for step in 0..=steps {
-            let check = step % every == 0 || step == steps;
+            let check = step.is_multiple_of(every) || step == steps;
             stepper.forces_and_kick(
                 &mut built.model,
                 step == 0,

@@ -2,7 +2,7 @@
 //! see what was computed, with what settings, and how far to trust it.
 //!
 //! Every float in here is finite: the driver checks the state before it builds a result, and
-//! [`ResultDoc::assert_finite`] is a last guard used by tests and the service.
+//! [`ResultDoc::is_finite`] is a last guard used by tests and the service.
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

@@ -258,8 +258,8 @@ pub fn step_loop(
     let mut n = 0u64;
     loop {
         let last = n == n_steps;
-        let record = last || n % record_every == 0;
-        let check = record || n % check_every == 0;
+        let record = last || n.is_multiple_of(record_every);
+        let check = record || n.is_multiple_of(check_every);
         let mode = StepMode {
             save: check,
             energy: check,
@@ -297,10 +297,9 @@ pub fn step_loop(
             if record && end.is_none() {
                 let mut sliding_ek = 0.0;
                 let mut count = 0u32;
-                for i in 0..n_free {
-                    let s = b.sliding[i];
+                for (i, (&s, &ek)) in b.sliding[..n_free].iter().zip(&b.kinetic).enumerate() {
                     if s {
-                        sliding_ek += b.kinetic[i];
+                        sliding_ek += ek;
                         count += 1;
                     }
                     if s != flags[i] {
@@ -490,7 +489,7 @@ pub fn step_loop(
             return Err(RunError::Cancelled { step: n });
         }
         if let Some(limit) = wall_limit {
-            if n % check_every == 0 && t_start.elapsed().as_secs_f64() > limit {
+            if n.is_multiple_of(check_every) && t_start.elapsed().as_secs_f64() > limit {
                 return Err(RunError::WallTimeExceeded {
                     limit_seconds: limit,
                     step: n,

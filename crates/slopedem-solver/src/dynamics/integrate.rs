@@ -73,6 +73,7 @@ pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
                 sliding.range(i0, i1),
             )
         };
+        // SAFETY: as above, this task's block range only.
         let (pos, quat, turn, omega) = unsafe {
             (
                 pos.range(i0, i1),

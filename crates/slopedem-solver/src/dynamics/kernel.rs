@@ -347,8 +347,11 @@ macro_rules! chunk_body {
                 x.dissipated.range(c0, c1),
             )
         };
+        // SAFETY: this chunk's own LP range, as above.
+        // SAFETY: this chunk's own LP range, as above.
         let (sx, sy, sz) = unsafe { (x.sx.range(l0, l1), x.sy.range(l0, l1), x.sz.range(l0, l1)) };
         let (cohesion, tension) = if COH {
+            // SAFETY: this chunk's own LP range, as above.
             unsafe { (x.cohesion.range(l0, l1), x.tension.range(l0, l1)) }
         } else {
             (&mut [][..], &mut [][..])

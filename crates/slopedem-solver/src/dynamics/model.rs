@@ -178,8 +178,8 @@ impl LumpedPoints {
 
     /// Appends one LP (padding when `area` = 0).
     pub(crate) fn push(&mut self, arm: [f64; 3], area: f64) {
-        for k in 0..3 {
-            self.arm[k].push(arm[k]);
+        for (k, &a) in arm.iter().enumerate() {
+            self.arm[k].push(a);
             self.shear[k].push(0.0);
         }
         self.area.push(area);

@@ -12,6 +12,7 @@ pub(crate) struct SharedMut<T> {
 // SAFETY: a SharedMut is only used through `range`, whose callers guarantee that concurrent
 // ranges are disjoint; T: Send makes moving the elements' ownership across threads sound.
 unsafe impl<T: Send> Send for SharedMut<T> {}
+// SAFETY: shared references only hand out disjoint ranges (see `range`), as for Send above.
 unsafe impl<T: Send> Sync for SharedMut<T> {}
 
 impl<T> SharedMut<T> {

@@ -278,7 +278,7 @@ pub fn build_from_blocks(
     let mut consumed = 0usize;
     while let Some(f) = faces.pop() {
         consumed += 1;
-        if consumed % FACE_BATCH == 0 {
+        if consumed.is_multiple_of(FACE_BATCH) {
             faces.shrink_to_fit();
             release_freed_memory();
         }
