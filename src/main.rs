@@ -118,7 +118,7 @@ fn run(args: RunArgs) -> ExitCode {
         threads: args.threads,
         max_wall_seconds: None,
     };
-    let result = match slopedem_solver::analysis::run_owned(
+    let result = match slopedem_solver::analysis::run(
         scene,
         &options,
         &mut slopedem_solver::analysis::NoObserver,

@@ -1,5 +1,5 @@
 //! The queue's consumers: `--workers N` tasks, each claiming one job at a time and running its
-//! solver on a blocking thread (`spawn_blocking`), where [`slopedem_solver::analysis::run_owned`] enters its own
+//! solver on a blocking thread (`spawn_blocking`), where [`slopedem_solver::analysis::run`] enters its own
 //! rayon pool of `--threads` threads, so solver threads never starve tokio; meanwhile a writer
 //! task stores the job's history in batched transactions.
 //!
@@ -163,7 +163,7 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
                 }
             }
         };
-        // Only the parsed scene is needed from here on (run_owned releases its block list too).
+        // Only the parsed scene is needed from here on (the run releases its block list too).
         drop(text);
         let limit = wall_limit(&config, &scene);
         if let Some(d) = limit.and_then(|(s, _)| Duration::try_from_secs_f64(s).ok()) {
@@ -173,7 +173,7 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
             threads: Some(config.threads),
             max_wall_seconds: limit.map(|l| l.0),
         };
-        let result = slopedem_solver::analysis::run_owned(scene, &options, &mut observer);
+        let result = slopedem_solver::analysis::run(scene, &options, &mut observer);
         SolverOutput {
             limit,
             result,

@@ -12,7 +12,7 @@ const G: f64 = 9.81;
 pub fn run_value(v: &Value, threads: Option<usize>) -> ResultDoc {
     let scene = parse_scene(&v.to_string()).unwrap_or_else(|e| panic!("scene rejected: {e}"));
     let r = run(
-        &scene,
+        scene,
         &RunOptions {
             threads,
             max_wall_seconds: None,

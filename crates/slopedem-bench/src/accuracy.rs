@@ -27,7 +27,9 @@ use super::harness::{
 use anyhow::Context;
 use serde::Serialize;
 use serde_json::json;
+use slopedem_solver::analysis::stop::SceneStop;
 use slopedem_solver::analysis::{dynamic, NoObserver, RunError, RunOptions};
+use slopedem_solver::dynamics::Simulation;
 use std::f64::consts::PI;
 use std::path::Path;
 use std::time::Instant;
@@ -509,7 +511,7 @@ fn vibration_fit(
     let scene = scene_of(v)?;
     let mut tr = EnergyTrace::default();
     let t0 = Instant::now();
-    let r = run_scene(&scene, Some(1), &mut tr)?;
+    let r = run_scene(scene, Some(1), &mut tr)?;
     let wall = t0.elapsed().as_secs_f64();
     // Skip the opening records (the first kick is a half step).
     let y = &tr.kinetic[2.min(tr.kinetic.len())..];
@@ -645,21 +647,13 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         let t0 = Instant::now();
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
         let run = pool.install(|| -> anyhow::Result<_> {
-            let p = dynamic::prepare(&scene)?;
+            let p = dynamic::prepare(scene)?;
             let dt = p.dt;
+            let mut rule = SceneStop::new(p.scene.control.stop);
+            let sim = Simulation::new(p.built, dt);
+            let options = RunOptions::default();
             Ok((
-                dynamic::step_loop(
-                    &scene,
-                    p.built,
-                    dt,
-                    &RunOptions::default(),
-                    &mut NoObserver,
-                    &dynamic::Stage {
-                        trial: 0,
-                        fos: None,
-                    },
-                    t0,
-                )?,
+                dynamic::drive(&p.scene, sim, &mut rule, 0, &options, &mut NoObserver, t0)?,
                 dt,
             ))
         })?;
@@ -747,11 +741,12 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         let exact = l * PULSE_BLOCKS as f64 / c_wave;
         // Window: until the reflection from the base comes back to block 21, less a margin.
         let window = (2.0 * PULSE_COLUMN as f64 - PULSE_BLOCKS as f64 - 2.0 - 10.0) * tau;
-        let dt = dynamic::prepare(&scene)?.dt;
+        let prepared = dynamic::prepare(scene.clone())?;
+        let dt = prepared.dt;
         let steps = (window / dt).floor() as u64;
         let first = format!("s{}", PULSE_COLUMN - 1);
         let last = format!("s{}", PULSE_COLUMN - 1 - PULSE_BLOCKS);
-        let built0 = slopedem_solver::dynamics::build_model(&scene, None)?;
+        let built0 = prepared.built;
         let i1 = built0.model_index[built0
             .ids
             .iter()
@@ -817,7 +812,7 @@ pub fn energy(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
             }
             .value()
         };
-        let dt = dynamic::prepare(&scene_of(&bounce(h_drop))?)?.dt;
+        let dt = dynamic::prepare(scene_of(&bounce(h_drop))?)?.dt;
         let n0 = ((2.0 * h_drop / g).sqrt() / dt).round();
         let (mut err, mut ratio, mut steps, mut wall, mut lps) = (0.0, 0.0, 0u64, 0.0, 0usize);
         let phases = 8;
@@ -1084,7 +1079,7 @@ pub fn topple_trial(
         steps: 0,
     };
     let t0 = Instant::now();
-    let res = run_scene(&scene, Some(1), &mut alarm);
+    let res = run_scene(scene, Some(1), &mut alarm);
     let wall = t0.elapsed().as_secs_f64();
     let lps = 4 * 4usize.pow(lp_refine);
     match res {
@@ -1263,6 +1258,17 @@ pub fn markdown(suite: &Suite) -> String {
         cores(),
         suite.wall_seconds
     ));
+    md_summary(&mut s, suite);
+    md_orders(&mut s, suite);
+    md_regimes(&mut s, suite);
+    md_thresholds(&mut s, suite);
+    md_cases(&mut s, suite);
+    s.push_str(METHOD_NOTES);
+    s
+}
+
+/// The summary table: every exact case at the default dt_factor 0.1.
+fn md_summary(s: &mut String, suite: &Suite) {
     s.push_str("## Summary at the default dt_factor 0.1\n\n");
     let mut rows = Vec::new();
     for c in CASES.iter().filter(|c| c.exact_case) {
@@ -1298,6 +1304,10 @@ pub fn markdown(suite: &Suite) -> String {
         rows.len() - fails,
         rows.len()
     ));
+}
+
+/// The observed convergence order of every case.
+fn md_orders(s: &mut String, suite: &Suite) {
     s.push_str("## Observed convergence order\n\n");
     let rows: Vec<Vec<String>> = suite
         .orders
@@ -1320,6 +1330,10 @@ pub fn markdown(suite: &Suite) -> String {
     ));
     s.push_str("\nThe observed order is the least-squares slope of ln(error) against ln(dt_factor) (against ln 2^-r for the toppling thresholds) over the points above round-off (1e-11). `plateau` cases have an error that does not come from the time step (the elastic start-up of a sliding block, a static state); `exact` cases are exact for the scheme, so their error is round-off or the floor of the measurement.\n\n");
 
+}
+
+/// The 3DEC verification block: its regimes against lp_refine, and what changes them.
+fn md_regimes(s: &mut String, suite: &Suite) {
     s.push_str("## 3DEC verification block: regimes and lumped points\n\n");
     s.push_str("Itasca's block: ρ 2000 kg/m³, g 10 m/s², 10 m wide and 10 m deep, on a fixed base, contact damping 0.2, 4 s; joints kn = ks = 10 MPa/m as in 3DEC's verification, and again with kn = ks = 1 GPa/m to separate the two effects below. Regimes: *exact* is the rigid block's statics (topples when tan θ > b/h, slides when tan θ > tan φ); *LP statics* is the rigid block carried on its lumped points, whose support polygon ends at (1 − 1/(3·2^r))·b/2 from the centre (topples when tan θ > (1 − 1/(3·2^r))·b/h); *elastic face* is the block on a continuous no-tension face of the given kn, with the P-Δ effect of its own tilt (see `elastic_face_regime`). slopedem's regime: toppling when the rotation exceeds 0.05 rad at 4 s, sliding when the block is more than 0.05 m down the slope and still accelerating (it moved further in the second 2 s than in the first), stable otherwise (a block the start-up kicked into motion that then decelerates is stable).\n\n");
     let rows: Vec<Vec<String>> = suite
@@ -1373,55 +1387,65 @@ pub fn markdown(suite: &Suite) -> String {
     };
     for kn in kns {
         for case in ["stable", "sliding", "toppling"] {
-            let rs: Vec<&RegimeRow> = suite
-                .regimes
-                .iter()
-                .filter(|r| r.case == case && r.kn == kn)
-                .collect();
-            let bad: Vec<u32> = rs
-                .iter()
-                .filter(|r| r.run != r.exact)
-                .map(|r| r.lp_refine)
-                .collect();
-            if rs.is_empty() {
-                continue;
-            }
-            if bad.is_empty() {
-                s.push_str(&format!(
-                    "- kn {}: the `{case}` block has the exact regime at every lp_refine.\n",
-                    sci(kn)
-                ));
-                continue;
-            }
-            let top = *bad.iter().max().unwrap_or(&0);
-            let fixed = rs
-                .iter()
-                .filter(|r| r.run == r.exact && r.lp_refine > top)
-                .map(|r| r.lp_refine)
-                .min();
-            let why_lp: Vec<u32> = rs
-                .iter()
-                .filter(|r| r.run != r.exact && r.lp_statics != r.exact)
-                .map(|r| r.lp_refine)
-                .collect();
-            let why_el = rs
-                .iter()
-                .any(|r| r.run != r.exact && r.elastic_statics != r.exact);
-            s.push_str(&format!(
-                "- kn {}: the `{case}` block changes regime at lp_refine {:?}{}{}; {}.\n",
-                sci(kn),
-                bad,
-                if why_lp.is_empty() { String::new() } else { format!(" (at {:?} the LP support polygon ends inside the weight line although the face does not)", why_lp) },
-                if why_el { "; the elastic face with this kn has no equilibrium either (P-Δ: the soft joint's own tilt carries the weight line past the toe), so no lp_refine can give the rigid block's regime" } else { "" },
-                match fixed {
-                    Some(f) => format!("lp_refine {f} and above give the exact regime"),
-                    None => "no lp_refine tried gives the exact regime".into(),
-                }
-            ));
+            regime_note(s, suite, kn, case);
         }
     }
     s.push('\n');
 
+}
+
+/// The note on one (kn, case) row group of the regime table: where it changes regime, why,
+/// and from which lp_refine on it has the exact one.
+fn regime_note(s: &mut String, suite: &Suite, kn: f64, case: &str) {
+    let rs: Vec<&RegimeRow> = suite
+        .regimes
+        .iter()
+        .filter(|r| r.case == case && r.kn == kn)
+        .collect();
+    let bad: Vec<u32> = rs
+        .iter()
+        .filter(|r| r.run != r.exact)
+        .map(|r| r.lp_refine)
+        .collect();
+    if rs.is_empty() {
+        return;
+    }
+    if bad.is_empty() {
+        s.push_str(&format!(
+            "- kn {}: the `{case}` block has the exact regime at every lp_refine.\n",
+            sci(kn)
+        ));
+        return;
+    }
+    let top = *bad.iter().max().unwrap_or(&0);
+    let fixed = rs
+        .iter()
+        .filter(|r| r.run == r.exact && r.lp_refine > top)
+        .map(|r| r.lp_refine)
+        .min();
+    let why_lp: Vec<u32> = rs
+        .iter()
+        .filter(|r| r.run != r.exact && r.lp_statics != r.exact)
+        .map(|r| r.lp_refine)
+        .collect();
+    let why_el = rs
+        .iter()
+        .any(|r| r.run != r.exact && r.elastic_statics != r.exact);
+    s.push_str(&format!(
+        "- kn {}: the `{case}` block changes regime at lp_refine {:?}{}{}; {}.\n",
+        sci(kn),
+        bad,
+        if why_lp.is_empty() { String::new() } else { format!(" (at {:?} the LP support polygon ends inside the weight line although the face does not)", why_lp) },
+        if why_el { "; the elastic face with this kn has no equilibrium either (P-Δ: the soft joint's own tilt carries the weight line past the toe), so no lp_refine can give the rigid block's regime" } else { "" },
+        match fixed {
+            Some(f) => format!("lp_refine {f} and above give the exact regime"),
+            None => "no lp_refine tried gives the exact regime".into(),
+        }
+    ));
+}
+
+/// The toppling threshold against lp_refine.
+fn md_thresholds(s: &mut String, suite: &Suite) {
     s.push_str("## Toppling threshold against lp_refine\n\n");
     s.push_str(&format!("A b×b×h block (b = 1 m, kn {}, ks kn/2, φ 80° so that it cannot slide, no damping), the incline bisected between a standing and a toppling trial to {}°; a trial topples when its kinetic energy exceeds 1e-3·m·g·h within {} s. Exact: atan(b/h). The LP statics column is where the LP support polygon ends, atan((1 − 1/(3·2^r))·b/h): the error is O(2^-r). Gravity is switched on at t = 0, so the joint rings with an energy ~W²/(2·kn·A) that can throw a block standing just inside its support over its toe: the dynamic threshold sits below the static one by an amount ∝ kn^-½ (for the 1 m cube with 4 LPs: 0.4° at kn 1e9, 0.06° at 1e11, 0.02° at 1e12), hence the very stiff joint here; the gap between the bisection and LP statics columns is that bias, and it grows with lp_refine (the outer LPs carry smaller areas, so the toe is softer).\n\n", sci(TOPPLE_KN), suite.topple_tolerance_deg, suite.topple_duration));
     let rows: Vec<Vec<String>> = suite
@@ -1457,6 +1481,10 @@ pub fn markdown(suite: &Suite) -> String {
     ));
     s.push('\n');
 
+}
+
+/// Every case and setting, one table per case.
+fn md_cases(s: &mut String, suite: &Suite) {
     s.push_str("## Every case and setting\n\n");
     s.push_str("Error against run time: see [accuracy.svg](accuracy.svg) (one line per case; wall time of one run, or of one bisection for the toppling thresholds).\n\n");
     for c in CASES {
@@ -1504,8 +1532,6 @@ pub fn markdown(suite: &Suite) -> String {
         ));
         s.push('\n');
     }
-    s.push_str(METHOD_NOTES);
-    s
 }
 
 const METHOD_NOTES: &str = "## How each value is measured\n\n\

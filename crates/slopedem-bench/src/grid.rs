@@ -3,7 +3,9 @@
 
 use super::{peak_rss_bytes, rss_bytes, GridArgs};
 use serde_json::json;
+use slopedem_solver::analysis::stop::SceneStop;
 use slopedem_solver::analysis::{dynamic, NoObserver, RunOptions};
+use slopedem_solver::dynamics::Simulation;
 use slopedem_solver::scene::{
     BlockSpec, BoxSpec, ContactsSpec, Control, Damping, JointSpec, Material, Scene, Stop,
 };
@@ -99,11 +101,11 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
         .build()?;
     let line = pool.install(|| -> anyhow::Result<serde_json::Value> {
         let t0 = Instant::now();
-        let mut scene = grid_scene(args.nx, args.ny, args.nz, args.steps);
+        let scene = grid_scene(args.nx, args.ny, args.nz, args.steps);
         slopedem_solver::scene::validate_scene(&scene)?;
         slopedem_solver::memory::memtrace("scene generated");
         // The bench owns its scene: set-up takes the block list and releases it.
-        let mut p = dynamic::prepare_taking_blocks(&mut scene)?;
+        let mut p = dynamic::prepare(scene)?;
         slopedem_solver::memory::memtrace("prepared (time step chosen)");
         if args.full_plan {
             p.built.force_full_plan(p.dt);
@@ -116,15 +118,10 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
         let (model_blocks, model_contacts, model_lps) = p.built.model.heap_bytes();
         let rss_after_setup = rss_bytes();
         let t1 = Instant::now();
-        let run = dynamic::step_loop(
-            &scene,
-            p.built,
-            p.dt,
-            &RunOptions::default(),
-            &mut NoObserver,
-            &Default::default(),
-            t1,
-        )?;
+        let mut rule = SceneStop::new(p.scene.control.stop);
+        let sim = Simulation::new(p.built, p.dt);
+        let options = RunOptions::default();
+        let run = dynamic::drive(&p.scene, sim, &mut rule, 0, &options, &mut NoObserver, t1)?;
         let step_seconds = t1.elapsed().as_secs_f64();
         let steps = run.end.steps;
         Ok(json!({

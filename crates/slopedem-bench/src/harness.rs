@@ -1,19 +1,20 @@
 //! Shared machinery of `slopedem bench accuracy` and `slopedem bench stability`: scene
 //! builders, runners (through the public driver, or step by step through the solver's
-//! [`Stepper`] where a time history of block states is needed), the reference lumped-point
+//! [`Simulation`] where a time history of block states is needed), the reference lumped-point
 //! stiffness and its eigenvalues, signal analysis (three-exponential Prony fit, Gaussian
 //! low-pass, centroids), convergence orders and report helpers.
 //!
 //! Nothing here changes the solver: every run goes through [`slopedem_solver::analysis::run`] or
-//! [`dynamic::prepare`] followed by the same [`Stepper`] calls as the driver's step loop.
+//! [`dynamic::prepare`] followed by [`Simulation::advance`], the step protocol the driver uses.
 
 use nalgebra::{Complex, DMatrix, DVector, Matrix3, Matrix6, Vector3};
 use serde::Serialize;
 use serde_json::{json, Value};
 use slopedem_solver::analysis::{self, dynamic, Control, Observer, Progress, RunError, RunOptions};
-use slopedem_solver::dynamics::{Built, StepMode, Stepper};
+use slopedem_solver::dynamics::{Built, Simulation};
 use slopedem_solver::result::{EnergyRecord, ResultDoc};
 use slopedem_solver::scene::{parse_scene, Scene};
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 /// Number of cores this machine reports (printed with every benchmark line).
@@ -30,7 +31,7 @@ pub fn scene_of(v: &Value) -> anyhow::Result<Scene> {
 
 /// Runs a scene through the public driver with `threads` threads and a wall-clock guard.
 pub fn run_scene(
-    scene: &Scene,
+    scene: Scene,
     threads: Option<usize>,
     observer: &mut dyn Observer,
 ) -> Result<ResultDoc, RunError> {
@@ -45,7 +46,7 @@ pub fn run_scene(
 pub fn run_value(v: &Value) -> anyhow::Result<(ResultDoc, f64)> {
     let scene = scene_of(v)?;
     let t0 = Instant::now();
-    let doc = run_scene(&scene, Some(1), &mut analysis::NoObserver)?;
+    let doc = run_scene(scene, Some(1), &mut analysis::NoObserver)?;
     Ok((doc, t0.elapsed().as_secs_f64()))
 }
 
@@ -109,9 +110,10 @@ pub struct Traced {
 }
 
 /// Runs `steps` steps of `scene` on one thread with the solver's own set-up
-/// ([`dynamic::prepare`]) and [`Stepper`], calling `each(n, built)` after the kick of every
-/// step n: positions are then x(n), `blocks.vel` the half-step velocities v(n+½) and
-/// `blocks.vel_prev` v(n−½) (v0 at n = 0, when the kick is the opening half step).
+/// ([`dynamic::prepare`]) and step protocol ([`Simulation::advance`], every step looked at),
+/// calling `each(n, built)` after the kick of every step n: positions are then x(n),
+/// `blocks.vel` the half-step velocities v(n+½) and `blocks.vel_prev` v(n−½) (v0 at n = 0,
+/// when the kick is the opening half step).
 pub fn trace(
     scene: &Scene,
     steps: u64,
@@ -120,29 +122,29 @@ pub fn trace(
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     pool.install(|| {
         let t0 = Instant::now();
-        let p = dynamic::prepare(scene)?;
+        let p = dynamic::prepare(scene.clone())?;
         let critical_dt = p.bound.critical_dt;
         let dt = p.dt;
-        let mut built = p.built;
-        let stepper = Stepper::new(&built.model, built.plan, dt);
-        let mode = StepMode {
-            save: true,
-            energy: true,
-            track: false,
-            drift: false,
-        };
-        for n in 0..=steps {
-            stepper.forces_and_kick(&mut built.model, n == 0, mode);
-            each(n, &built);
-            if n < steps {
-                stepper.drift(&mut built.model);
+        let mut sim = Simulation::new(p.built, dt);
+        loop {
+            let n = sim.step();
+            let flow = sim.advance(true, |s| {
+                each(n, s.built());
+                if n == steps {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            });
+            if flow.is_break() {
+                break;
             }
         }
         Ok(Traced {
             dt,
             critical_dt,
             steps,
-            lumped_points: built.model.n_lps(),
+            lumped_points: sim.model().n_lps(),
             wall_seconds: t0.elapsed().as_secs_f64(),
         })
     })

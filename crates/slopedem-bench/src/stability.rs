@@ -14,7 +14,8 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use serde_json::{json, Value};
 use slopedem_solver::analysis::{dynamic, NoObserver};
-use slopedem_solver::dynamics::{StepMode, Stepper};
+use slopedem_solver::dynamics::Simulation;
+use std::ops::ControlFlow;
 use slopedem_solver::result::{Outcome, ResultDoc};
 use std::path::Path;
 use std::time::Instant;
@@ -438,7 +439,7 @@ fn trial(sc: &StabScene, crit: f64, ratio: f64, steps: u64) -> anyhow::Result<Tr
     let dt = ratio * crit;
     v["control"] = json!({"duration": dt * steps as f64 * (1.0 + 1e-9), "max_steps": steps, "dt": dt, "record_every": 10});
     let scene = scene_of(&v)?;
-    let r = run_scene(&scene, sc.threads, &mut NoObserver)?;
+    let r = run_scene(scene, sc.threads, &mut NoObserver)?;
     Ok(Trial {
         ratio,
         dt,
@@ -453,13 +454,13 @@ fn trial(sc: &StabScene, crit: f64, ratio: f64, steps: u64) -> anyhow::Result<Tr
 pub fn run_one(sc: &StabScene, cfg: &StabilityConfig) -> anyhow::Result<SceneReport> {
     let scene = scene_of(&sc.value)?;
     let t0 = Instant::now();
-    let r: ResultDoc = run_scene(&scene, sc.threads, &mut NoObserver)
+    let r: ResultDoc = run_scene(scene.clone(), sc.threads, &mut NoObserver)
         .with_context(|| format!("scene {}", sc.name))?;
     let wall = t0.elapsed().as_secs_f64();
     let finite = r.is_finite();
     let kn = r.joints.get("default").map(|j| j.kn).unwrap_or(0.0);
     let exact_critical_dt = if sc.exact {
-        let p = dynamic::prepare(&scene)?;
+        let p = dynamic::prepare(scene)?;
         let w = linear_frequencies(&p.built);
         w.last().filter(|x| **x > 0.0).map(|x| 2.0 / x)
     } else {
@@ -557,63 +558,45 @@ pub fn energy_grid(cfg: &StabilityConfig) -> anyhow::Result<Vec<EnergyReport>> {
         let control = json!({"duration": 1.0e6, "max_steps": steps, "dt_factor": factor, "record_every": 100});
         let v = grid_value(n, control, Some(42));
         let scene = scene_of(&v)?;
-        // Own energy accounting with the driver's set-up and stepper.
-        let p = dynamic::prepare(&scene)?;
+        // Own energy accounting with the driver's set-up and step protocol.
+        let p = dynamic::prepare(scene.clone())?;
         let dt = p.dt;
-        let mut built = p.built;
-        let stepper = Stepper::new(&built.model, built.plan, dt);
-        let g = built.model.gravity;
+        let mut sim = Simulation::new(p.built, dt);
         let (mut e0, mut ek0) = (0.0, 0.0);
         let (mut max_drift, mut max_ek, mut diss_end) = (0.0f64, 0.0f64, 0.0);
         let every = (100.0 * cfg.big_factors[0] / factor).round().max(1.0) as u64;
         let t0 = Instant::now();
-        for step in 0..=steps {
+        loop {
+            let step = sim.step();
             let check = step.is_multiple_of(every) || step == steps;
-            stepper.forces_and_kick(
-                &mut built.model,
-                step == 0,
-                StepMode {
-                    save: check,
-                    energy: check,
-                    track: check,
-                    drift: false,
-                },
-            );
-            if check {
-                let m = &built.model;
-                let b = &m.blocks;
-                let ek: f64 = b.kinetic.iter().sum();
-                let el: f64 = m.contacts.elastic.iter().sum();
-                let diss: f64 = m.contacts.dissipated.iter().sum();
-                let work: f64 = (0..b.n_free)
-                    .map(|i| {
-                        b.mass[i]
-                            * ((b.pos[i][0] - b.pos0[i][0]) * g[0]
-                                + (b.pos[i][1] - b.pos0[i][1]) * g[1]
-                                + (b.pos[i][2] - b.pos0[i][2]) * g[2])
-                    })
-                    .sum();
-                let e = ek + el + diss - work;
+            let flow = sim.advance(check, |s| {
+                let t = s.totals();
+                let e = t.kinetic + t.elastic + t.dissipated - t.gravity_work;
                 if step == 0 {
                     e0 = e;
-                    ek0 = ek;
+                    ek0 = t.kinetic;
                 }
                 max_drift = max_drift.max(((e - e0) / e0).abs());
-                max_ek = max_ek.max(ek);
-                diss_end = diss;
-            }
-            if step < steps {
-                stepper.drift(&mut built.model);
+                max_ek = max_ek.max(t.kinetic);
+                diss_end = t.dissipated;
+                if step == steps {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            });
+            if flow.is_break() {
+                break;
             }
         }
         let mut wall = t0.elapsed().as_secs_f64();
-        let lps = built.model.n_lps();
-        let blocks = built.model.blocks.n_free;
+        let lps = sim.model().n_lps();
+        let blocks = sim.model().blocks.n_free;
         let (mut outcome, mut reason, mut finite) =
             ("—".to_string(), "(balance run only)".to_string(), true);
         if k == 0 {
             let t1 = Instant::now();
-            let r = run_scene(&scene, None, &mut NoObserver)?;
+            let r = run_scene(scene, None, &mut NoObserver)?;
             wall = t1.elapsed().as_secs_f64();
             outcome = r.outcome.as_str().to_string();
             reason = r.stop_reason.clone();

@@ -2,7 +2,8 @@
 //! see what was computed, with what settings, and how far to trust it.
 //!
 //! Every float in here is finite: the driver checks the state before it builds a result, and
-//! [`ResultDoc::is_finite`] is a last guard used by tests and the service.
+//! [`ResultDoc::is_finite`] (on the typed fields, nothing serialised) is a last guard used by
+//! tests and the service.
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -140,13 +141,38 @@ pub struct Settings {
     /// Contact damping ζc.
     pub damping_contact: f64,
     /// Stop mode and its parameters.
-    pub stop: serde_json::Value,
+    pub stop: StopSettings,
     /// Steps between records.
     pub record_every: u64,
     /// Rotation integrated or not.
     pub rotation: bool,
     /// The rule by which blocks are flagged sliding.
     pub sliding_rule: String,
+}
+
+/// `diagnostics.settings.stop`: the stop rule used, defaults resolved. Its fields are in
+/// alphabetical order, so that it serialises to exactly the JSON object it always was.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct StopSettings {
+    /// `relative_change` threshold (seed eq. 25).
+    pub epsilon: f64,
+    /// No stop before this step.
+    pub min_steps: u64,
+    /// Stop mode.
+    pub mode: crate::scene::StopMode,
+    /// `nonsliding_energy` threshold, share of the peak Ek (seed eq. 24).
+    pub tolerance: f64,
+}
+
+impl From<crate::scene::Stop> for StopSettings {
+    fn from(s: crate::scene::Stop) -> Self {
+        StopSettings {
+            epsilon: s.epsilon,
+            min_steps: s.min_steps,
+            mode: s.mode,
+            tolerance: s.tolerance,
+        }
+    }
 }
 
 /// One strength-reduction trial.
@@ -224,37 +250,88 @@ pub struct ResultDoc {
 
 impl ResultDoc {
     /// True when every number in the document is finite (no NaN or infinity ever leaves).
+    /// Checked on the typed fields and the two free-form values (`generated`, `kinematics`),
+    /// without serialising anything.
     pub fn is_finite(&self) -> bool {
-        fn all(v: &serde_json::Value) -> bool {
-            match v {
-                serde_json::Value::Number(n) => n.as_f64().is_none_or(f64::is_finite),
-                serde_json::Value::Array(a) => a.iter().all(all),
-                serde_json::Value::Object(o) => o.values().all(all),
-                _ => true,
-            }
-        }
-        // serde_json refuses non-finite floats (serialises them as null), so check the raw
-        // fields that could carry them too.
-        let raw_ok = [
-            self.time,
-            self.dt,
-            self.critical_dt.unwrap_or(0.0),
-            self.wall_seconds,
+        let top = [self.time, self.dt, self.wall_seconds]
+            .into_iter()
+            .chain(self.critical_dt)
+            .all(f64::is_finite);
+        top && self.energy.iter().all(EnergyRecord::is_finite)
+            && self.blocks.iter().all(BlockResult::is_finite)
+            && self.joints.values().all(JointReport::is_finite)
+            && self.diagnostics.is_finite()
+            && self.fos.as_ref().is_none_or(FosReport::is_finite)
+            && self.kinematics.as_ref().is_none_or(value_is_finite)
+    }
+}
+
+/// Every number in a JSON value is finite.
+fn value_is_finite(v: &serde_json::Value) -> bool {
+    match v {
+        serde_json::Value::Number(n) => n.as_f64().is_none_or(f64::is_finite),
+        serde_json::Value::Array(a) => a.iter().all(value_is_finite),
+        serde_json::Value::Object(o) => o.values().all(value_is_finite),
+        _ => true,
+    }
+}
+
+impl EnergyRecord {
+    fn is_finite(&self) -> bool {
+        [self.time, self.kinetic, self.kinetic_nonsliding]
+            .iter()
+            .all(|x| x.is_finite())
+    }
+}
+
+impl BlockResult {
+    fn is_finite(&self) -> bool {
+        self.displacement
+            .iter()
+            .chain(&self.rotation)
+            .chain(&self.velocity)
+            .chain(&self.angular_velocity)
+            .all(|x| x.is_finite())
+    }
+}
+
+impl JointReport {
+    fn is_finite(&self) -> bool {
+        [self.kn, self.ks, self.friction_deg, self.cohesion, self.tensile_strength]
+            .into_iter()
+            .chain(self.pi1)
+            .all(f64::is_finite)
+    }
+}
+
+impl Diagnostics {
+    fn is_finite(&self) -> bool {
+        let s = &self.settings;
+        [
+            s.dt_factor,
+            s.damping_mass,
+            s.damping_contact,
+            s.stop.epsilon,
+            s.stop.tolerance,
+            self.omega_max,
+            self.peak_kinetic,
+            self.setup_seconds,
         ]
         .iter()
         .all(|x| x.is_finite())
-            && self
-                .energy
+            && self.generated.as_ref().is_none_or(value_is_finite)
+    }
+}
+
+impl FosReport {
+    fn is_finite(&self) -> bool {
+        let trial = |t: &FosTrial| {
+            [t.factor, t.max_displacement, t.wall_seconds]
                 .iter()
-                .all(|e| e.kinetic.is_finite() && e.kinetic_nonsliding.is_finite())
-            && self.blocks.iter().all(|b| {
-                b.displacement
-                    .iter()
-                    .chain(&b.rotation)
-                    .chain(&b.velocity)
-                    .chain(&b.angular_velocity)
-                    .all(|x| x.is_finite())
-            });
-        raw_ok && serde_json::to_value(self).map(|v| all(&v)).unwrap_or(false)
+                .all(|x| x.is_finite())
+        };
+        self.factor.is_finite()
+            && self.bracket.iter().all(|x| x.is_finite())
+            && self.trials.iter().all(trial)
     }
 }

@@ -432,7 +432,7 @@ impl Client {
 pub fn in_process(scene: &str) -> slopedem_solver::result::ResultDoc {
     let scene = slopedem_solver::scene::parse_scene(scene).expect("scene parses");
     slopedem_solver::analysis::run(
-        &scene,
+        scene,
         &slopedem_solver::analysis::RunOptions {
             threads: Some(1),
             max_wall_seconds: None,

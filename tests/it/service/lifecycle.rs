@@ -238,7 +238,7 @@ async fn a_factor_of_safety_job_stores_every_trial_and_the_report() {
     let parsed = slopedem_solver::scene::parse_scene(&scene).expect("scene parses");
     let mut collect = Collect::default();
     let expected = run(
-        &parsed,
+        parsed,
         &RunOptions {
             threads: Some(1),
             max_wall_seconds: None,

@@ -152,7 +152,7 @@ async fn after_kill_9_the_next_server_finishes_the_job_with_clean_history() {
         .collect();
     let parsed = slopedem_solver::scene::parse_scene(&scene).unwrap();
     let expected = run(
-        &parsed,
+        parsed,
         &RunOptions {
             threads: Some(1),
             max_wall_seconds: None,

@@ -1,69 +1,24 @@
-//! One dynamic run: set-up, time step, the step loop with its records, sliding flags, stop
-//! criteria (seed eq. 24, 25) and divergence checks, and the result document.
+//! One dynamic run: set-up, time step, the driver of the step protocol with its records,
+//! sliding flags, stop rules ([`super::stop`]: seed eq. 24, 25 and the strength-reduction
+//! trial rule) and divergence guard, and the result document.
+//!
+//! [`drive`] is the only loop over steps in the analysis: it asks the
+//! [`Simulation`] for a step at a time, looks at record and check steps, and leaves the order
+//! of the passes to it.
 
+use super::stop::{RunEnd, SceneStop, StopRule};
 use super::{Control, Observer, Progress, RunError, RunOptions};
-use crate::dynamics::{frequency_bound, v3, Built, Model, StepMode, Stepper, TimeStepBound};
+use crate::dynamics::{frequency_bound, v3, Built, DivergenceGuard, Simulation, TimeStepBound};
 use crate::result::{
     BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings,
 };
-use crate::scene::{Scene, StopMode};
+use crate::scene::Scene;
 use std::collections::BTreeMap;
+use std::ops::ControlFlow;
 use std::time::Instant;
-
-/// Steps between divergence checks at most (also bounded by `record_every`): an unstable
-/// mode grows by a bounded factor per step, so a short interval catches it while the state
-/// is still finite.
-const MAX_CHECK_INTERVAL: u64 = 16;
-
-/// A run has diverged when its mechanical energy plus the work dissipated by slip exceeds
-/// the energy put in (initial motion and overlaps, gravity's work) by more than this share of
-/// all the energy that has been in play. A stable leapfrog run conserves that balance to
-/// O((ω·Δt)²); an unstable mode grows geometrically and crosses it within a few checks.
-const DIVERGENCE_SHARE: f64 = 0.2;
 
 /// How blocks are flagged sliding (reported in `diagnostics.settings.sliding_rule`).
 pub const SLIDING_RULE: &str = "a free block is flagged sliding at a record step when, on at least one of its contact faces, every loaded lumped point (closed, |normal gap| > 1e-9·sqrt(face area)) is at its Mohr-Coulomb limit and at least one is loaded; flags are re-evaluated at every record step";
-
-/// The state a run ends in, before it becomes a result document.
-pub struct RunEnd {
-    /// Outcome.
-    pub outcome: Outcome,
-    /// Why it stopped.
-    pub stop_reason: String,
-    /// Steps taken.
-    pub steps: u64,
-    /// For a strength-reduction trial: whether it failed (moved beyond the threshold, or did
-    /// not settle within the step budget).
-    pub failed: bool,
-    /// For a strength-reduction trial: largest block displacement from the trial's start, m.
-    pub max_displacement: f64,
-}
-
-/// Share of `failure_displacement` a flagged block may creep over the confirmation window of
-/// a strength-reduction trial and still count as at rest.
-pub const HOLD_CREEP: f64 = 1e-3;
-
-/// Which run this is: a dynamic run, or one stage of a factor-of-safety search.
-#[derive(Debug, Clone, Default)]
-pub struct Stage {
-    /// Trial index reported to the observer (0: the dynamic run or the equilibrium stage).
-    pub trial: u32,
-    /// Present for strength-reduction trials: the stop rule of a trial.
-    pub fos: Option<TrialStop>,
-}
-
-/// The stop rule of a strength-reduction trial: stable when the kinetic energy falls below
-/// the stop tolerance × its peak with no block moved more than `failure_displacement` from
-/// `reference` (blocks flagged at their strength limit must also stay put, moving less than
-/// [`HOLD_CREEP`] × the threshold over a window as long as the trial so far); failed as soon
-/// as a block moved beyond the threshold.
-#[derive(Debug, Clone)]
-pub struct TrialStop {
-    /// Failure threshold, m.
-    pub failure_displacement: f64,
-    /// Free-block positions at the start of the trial (model order).
-    pub reference: Vec<[f64; 3]>,
-}
 
 /// Everything a finished dynamic run knows, for building results (also used by the FoS driver).
 pub struct Run {
@@ -83,6 +38,9 @@ pub struct Run {
 
 /// A scene set up for its step loop: the model, its time step and what was found on the way.
 pub struct Prepared {
+    /// The scene without its block list (released once the polyhedra were built); what the
+    /// run and its result document read (control, joints, contacts, label, slope form).
+    pub scene: Scene,
     /// The model and its bookkeeping.
     pub built: Built,
     /// The frequency bound.
@@ -95,24 +53,17 @@ pub struct Prepared {
     pub setup_seconds: f64,
 }
 
-/// Builds the model of `scene` and chooses its time step (contract "Control").
-pub fn prepare(scene: &Scene) -> Result<Prepared, RunError> {
+/// Builds the model of `scene` and chooses its time step (contract "Control"). The scene's
+/// block list is released during set-up ([`crate::dynamics::build_model`]); the rest is kept
+/// in [`Prepared::scene`].
+pub fn prepare(mut scene: Scene) -> Result<Prepared, RunError> {
     let t0 = Instant::now();
-    let built = crate::dynamics::build_model(scene, None)?;
-    choose_time_step(scene, built, t0)
-}
-
-/// [`prepare`] for a caller that owns its scene: the block list is taken out of `scene` and
-/// released during set-up ([`crate::dynamics::build_model_taking_blocks`]); the run needs
-/// only the model, so `scene` (without its blocks) is still what [`step_loop`] takes.
-pub fn prepare_taking_blocks(scene: &mut Scene) -> Result<Prepared, RunError> {
-    let t0 = Instant::now();
-    let built = crate::dynamics::build_model_taking_blocks(scene, None)?;
+    let built = crate::dynamics::build_model(&mut scene, None)?;
     choose_time_step(scene, built, t0)
 }
 
 /// The time step of a built scene (contract "Control"), with its warnings.
-fn choose_time_step(scene: &Scene, mut built: Built, t0: Instant) -> Result<Prepared, RunError> {
+fn choose_time_step(scene: Scene, mut built: Built, t0: Instant) -> Result<Prepared, RunError> {
     let mut warnings = std::mem::take(&mut built.warnings);
     let bound = frequency_bound(&built.model, built.plan.rotation);
     let c = &scene.control;
@@ -131,25 +82,11 @@ fn choose_time_step(scene: &Scene, mut built: Built, t0: Instant) -> Result<Prep
             }
             dt
         }
-        None => {
-            let mut dt = f64::INFINITY;
-            if let Some(crit) = bound.critical_dt {
-                dt = c.dt_factor * std::f64::consts::PI * crit;
-            }
-            if spin > 0.0 {
-                dt = dt.min(c.dt_factor * 2.0 * std::f64::consts::PI / spin);
-            }
-            if !dt.is_finite() {
-                dt = c.duration / 1000.0;
-                warnings.push(
-                    "nothing elastic and nothing spinning: dt = duration/1000 (leapfrog is exact under constant gravity)".into(),
-                );
-            }
-            dt
-        }
+        None => automatic_time_step(c, &bound, spin, &mut warnings),
     };
     built.set_time_step(c.damping.mass, dt);
     Ok(Prepared {
+        scene,
         built,
         bound,
         dt,
@@ -158,421 +95,256 @@ fn choose_time_step(scene: &Scene, mut built: Built, t0: Instant) -> Result<Prep
     })
 }
 
-/// Runs a dynamic analysis: set-up, the step loop, the result document.
-pub fn run_dynamic(
-    scene: &Scene,
+/// dt = dt_factor·π·critical_dt (= dt_factor·2π/ω_max, the seed paper's rule), bounded by
+/// the fastest spin; duration/1000 when nothing is elastic or spinning.
+fn automatic_time_step(
+    c: &crate::scene::Control,
+    bound: &TimeStepBound,
+    spin: f64,
+    warnings: &mut Vec<String>,
+) -> f64 {
+    let mut dt = f64::INFINITY;
+    if let Some(crit) = bound.critical_dt {
+        dt = c.dt_factor * std::f64::consts::PI * crit;
+    }
+    if spin > 0.0 {
+        dt = dt.min(c.dt_factor * 2.0 * std::f64::consts::PI / spin);
+    }
+    if !dt.is_finite() {
+        dt = c.duration / 1000.0;
+        warnings.push(
+            "nothing elastic and nothing spinning: dt = duration/1000 (leapfrog is exact under constant gravity)".into(),
+        );
+    }
+    dt
+}
+
+/// Runs a dynamic analysis of `scene` (whose canonical hash is `scene_hash`): set-up, the
+/// step loop under the scene's stop rule, the result document. The scene, without its block
+/// list, comes back for what follows (the kinematic check).
+pub(super) fn run_dynamic(
+    scene: Scene,
+    scene_hash: String,
     options: &RunOptions,
     observer: &mut dyn Observer,
-) -> Result<ResultDoc, RunError> {
+) -> Result<(ResultDoc, Scene), RunError> {
     let t0 = Instant::now();
     let p = prepare(scene)?;
-    run_prepared(scene, p, options, observer, t0)
-}
-
-/// [`run_dynamic`] for a caller that owns its scene: the block list is taken out of `scene`
-/// and released during set-up ([`prepare_taking_blocks`]). The result is the same, except
-/// that `diagnostics.settings.scene_hash` is the caller's to set (the scene is no longer
-/// whole); [`super::run_owned`] does.
-pub fn run_dynamic_taking_blocks(
-    scene: &mut Scene,
-    options: &RunOptions,
-    observer: &mut dyn Observer,
-) -> Result<ResultDoc, RunError> {
-    let t0 = Instant::now();
-    let p = prepare_taking_blocks(scene)?;
-    run_prepared(scene, p, options, observer, t0)
-}
-
-/// The step loop and the result document of a prepared scene.
-fn run_prepared(
-    scene: &Scene,
-    p: Prepared,
-    options: &RunOptions,
-    observer: &mut dyn Observer,
-    t0: Instant,
-) -> Result<ResultDoc, RunError> {
-    let run = step_loop(
-        scene,
-        p.built,
-        p.dt,
-        options,
-        observer,
-        &Stage::default(),
-        t0,
-    )?;
+    let mut rule = SceneStop::new(p.scene.control.stop);
+    let sim = Simulation::new(p.built, p.dt);
+    let run = drive(&p.scene, sim, &mut rule, 0, options, observer, t0)?;
     let wall_seconds = t0.elapsed().as_secs_f64();
-    Ok(result_document(
-        scene,
+    let doc = result_document(
+        &p.scene,
+        scene_hash,
         run,
         &p.bound,
-        p.dt,
         p.warnings,
         p.setup_seconds,
         wall_seconds,
-    ))
+    );
+    Ok((doc, p.scene))
 }
 
-/// The step loop proper. `stage` tags observer calls and, for strength-reduction trials,
-/// replaces the scene's stop rule.
-pub fn step_loop(
-    scene: &Scene,
-    mut built: Built,
-    dt: f64,
-    options: &RunOptions,
-    observer: &mut dyn Observer,
-    stage: &Stage,
-    t_start: Instant,
-) -> Result<Run, RunError> {
-    let c = &scene.control;
-    let trial = stage.trial;
-    let mut max_disp = 0.0f64;
-    let stepper = Stepper::new(&built.model, built.plan, dt);
-    let n_free = built.model.blocks.n_free;
-    let record_every = c.record_every;
-    let check_every = record_every.min(MAX_CHECK_INTERVAL);
-    let n_steps = c
-        .max_steps
-        .min(((c.duration / dt) - 1e-9).ceil().max(1.0) as u64);
-    let wall_limit = match (options.max_wall_seconds, c.max_wall_seconds) {
-        (Some(a), Some(b)) => Some(a.min(b)),
-        (a, b) => a.or(b),
-    };
+/// Which steps a run looks at, and when it must end (contract "Control").
+#[derive(Debug, Clone, Copy)]
+struct Budget {
+    /// The last step.
+    n_steps: u64,
+    /// Steps between energy records.
+    record_every: u64,
+    /// Steps between divergence checks.
+    check_every: u64,
+    /// Wall-clock limit, s.
+    wall_limit: Option<f64>,
+}
 
-    let ek0 = initial_kinetic(&built.model);
-    let e_scale = energy_scale(&built.model, built.length_scale);
-    let budget0 = ek0 + built.initial_elastic_energy;
-    for d in built.model.contacts.dissipated.iter_mut() {
-        *d = 0.0;
+impl Budget {
+    fn new(scene: &Scene, dt: f64, options: &RunOptions) -> Self {
+        let c = &scene.control;
+        Budget {
+            n_steps: c
+                .max_steps
+                .min(((c.duration / dt) - 1e-9).ceil().max(1.0) as u64),
+            record_every: c.record_every,
+            check_every: c.record_every.min(DivergenceGuard::MAX_INTERVAL),
+            wall_limit: match (options.max_wall_seconds, c.max_wall_seconds) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
+            },
+        }
     }
 
-    let mut energy = Vec::new();
-    let mut flags = vec![false; n_free];
-    let mut first_sliding: Vec<Option<u64>> = vec![None; built.ids.len()];
-    let mut peak = 0.0f64;
-    let mut in_play = 0.0f64;
-    let mut prev_record_ek: Option<f64> = None;
-    // Trials: the step where the blocks came to rest while flagged, and where they stood.
-    let mut hold: Option<(u64, Vec<[f64; 3]>)> = None;
-    let mut last_kinetic = ek0;
-    let mut end: Option<RunEnd> = None;
-    let mut n = 0u64;
-    loop {
-        let last = n == n_steps;
-        let record = last || n.is_multiple_of(record_every);
-        let check = record || n.is_multiple_of(check_every);
-        let mode = StepMode {
-            save: check,
-            energy: check,
-            track: check,
-            drift: !check,
-        };
-        stepper.forces_and_kick(&mut built.model, n == 0, mode);
-        let time = n as f64 * dt;
-        if check {
-            let b = &built.model.blocks;
-            let ek: f64 = b.kinetic.iter().sum();
-            let elastic: f64 = built.model.contacts.elastic.iter().sum();
-            let dissipated: f64 = built.model.contacts.dissipated.iter().sum();
-            let work = gravity_work(&built.model);
-            // Mechanical energy plus what friction took must not exceed what was put in
-            // (initial motion and overlaps) beyond a share of the energy in play.
-            let gained = ek + elastic + dissipated - work - budget0;
-            in_play = in_play
-                .max(ek + elastic + dissipated + work.abs())
-                .max(budget0);
-            if !(ek.is_finite() && elastic.is_finite())
-                || gained > DIVERGENCE_SHARE * in_play + 1e-9 * e_scale
-            {
-                let reason = divergence_reason(&built, n, time, ek, gained, in_play);
-                end = Some(RunEnd {
-                    outcome: Outcome::Diverged,
-                    stop_reason: reason,
-                    steps: n,
-                    failed: true,
-                    max_displacement: max_disp,
-                });
+    /// Why a run that reached its last step without a stop ended.
+    fn reason(&self, scene: &Scene, sim: &Simulation, can_stop: bool) -> String {
+        let c = &scene.control;
+        let (n, dt) = (self.n_steps, sim.dt());
+        if n == c.max_steps && (n as f64) * dt < c.duration * (1.0 - 1e-12) {
+            format!("max_steps = {} reached at t = {:.6} s", c.max_steps, sim.time())
+        } else if !can_stop {
+            format!("duration {} s reached (stop mode none)", c.duration)
+        } else {
+            format!(
+                "duration {} s reached before the stop criterion was met",
+                c.duration
+            )
+        }
+    }
+}
+
+/// The energy records, sliding flags and peak kinetic energy of a run as it goes.
+struct Recorder {
+    trial: u32,
+    energy: Vec<EnergyRecord>,
+    flags: Vec<bool>,
+    first_sliding: Vec<Option<u64>>,
+    peak: f64,
+    last_kinetic: f64,
+}
+
+impl Recorder {
+    fn new(sim: &Simulation, trial: u32) -> Self {
+        let built = sim.built();
+        Recorder {
+            trial,
+            energy: Vec::new(),
+            flags: vec![false; built.model.blocks.n_free],
+            first_sliding: vec![None; built.ids.len()],
+            peak: 0.0,
+            last_kinetic: sim.initial_kinetic(),
+        }
+    }
+
+    /// Notes the kinetic energy of a looked step, J.
+    fn kinetic(&mut self, ek: f64) {
+        self.peak = self.peak.max(if ek.is_finite() { ek } else { 0.0 });
+        self.last_kinetic = if ek.is_finite() { ek } else { self.last_kinetic };
+    }
+
+    /// The energy record of a record step, with the slide-flag transitions since the last.
+    fn record(&mut self, sim: &Simulation, ek: f64, observer: &mut dyn Observer) -> EnergyRecord {
+        let (built, n) = (sim.built(), sim.step());
+        let b = &built.model.blocks;
+        let mut sliding_ek = 0.0;
+        let mut count = 0u32;
+        for (i, (&s, &ek)) in b.sliding[..b.n_free].iter().zip(&b.kinetic).enumerate() {
+            if s {
+                sliding_ek += ek;
+                count += 1;
             }
-            peak = peak.max(if ek.is_finite() { ek } else { 0.0 });
-            last_kinetic = if ek.is_finite() { ek } else { last_kinetic };
-            if record && end.is_none() {
-                let mut sliding_ek = 0.0;
-                let mut count = 0u32;
-                for (i, (&s, &ek)) in b.sliding[..n_free].iter().zip(&b.kinetic).enumerate() {
-                    if s {
-                        sliding_ek += ek;
-                        count += 1;
-                    }
-                    if s != flags[i] {
-                        flags[i] = s;
-                        let scene_idx = built.scene_of(i);
-                        if s && first_sliding[scene_idx].is_none() {
-                            first_sliding[scene_idx] = Some(n);
-                        }
-                        observer.on_slide_flag(trial, n, scene_idx, &built.ids[scene_idx], s);
-                    }
+            if s != self.flags[i] {
+                self.flags[i] = s;
+                let scene_idx = built.scene_of(i);
+                if s && self.first_sliding[scene_idx].is_none() {
+                    self.first_sliding[scene_idx] = Some(n);
                 }
+                observer.on_slide_flag(self.trial, n, scene_idx, &built.ids[scene_idx], s);
+            }
+        }
+        let rec = EnergyRecord {
+            step: n,
+            time: sim.time(),
+            kinetic: ek,
+            kinetic_nonsliding: (ek - sliding_ek).max(0.0),
+            sliding_blocks: count,
+        };
+        observer.on_energy(self.trial, &rec);
+        self.energy.push(rec);
+        rec
+    }
+
+    /// The run ended at the simulation's step: record there if a divergence between records
+    /// stopped it, and hand everything over.
+    fn finish(mut self, sim: Simulation, end: RunEnd, observer: &mut dyn Observer) -> Run {
+        let n = sim.step();
+        if self.energy.last().map(|r| r.step) != Some(n) {
+            let ek: f64 = sim.model().blocks.kinetic.iter().sum();
+            if ek.is_finite() {
                 let rec = EnergyRecord {
                     step: n,
-                    time,
+                    time: sim.time(),
                     kinetic: ek,
-                    kinetic_nonsliding: (ek - sliding_ek).max(0.0),
-                    sliding_blocks: count,
+                    kinetic_nonsliding: ek,
+                    sliding_blocks: 0,
                 };
-                observer.on_energy(trial, &rec);
-                energy.push(rec);
-                if let Some(ts) = &stage.fos {
-                    max_disp = max_displacement(&built.model, &ts.reference);
-                    if max_disp > ts.failure_displacement {
-                        end = Some(RunEnd {
-                            outcome: if count > 0 { Outcome::Sliding } else { Outcome::Unconverged },
-                            stop_reason: format!(
-                                "failed: a block moved {max_disp:.4e} m > failure_displacement {} m at step {n}",
-                                ts.failure_displacement
-                            ),
-                            steps: n,
-                            failed: true,
-                            max_displacement: max_disp,
-                        });
-                    } else if n >= c.stop.min_steps && ek <= c.stop.tolerance * peak {
-                        // At rest. A block can rest with one face at its strength limit (a
-                        // wedge whose other plane carries the rest): flagged, yet stable. Such
-                        // a block must stay put over a window as long as the trial so far.
-                        let settled = if count == 0 {
-                            Some(String::from("with no block flagged"))
-                        } else {
-                            // Every block's creep from where it stood when the window opened.
-                            let (n0, at) = hold.get_or_insert_with(|| {
-                                (n, built.model.blocks.pos[..n_free].to_vec())
-                            });
-                            let n0 = *n0;
-                            let creep = max_displacement(&built.model, at);
-                            if n < 2 * n0.max(1) {
-                                None
-                            } else if creep <= HOLD_CREEP * ts.failure_displacement {
-                                Some(format!(
-                                    "with {count} block(s) at their strength limit that moved at most {creep:.2e} m over the last {} steps",
-                                    n - n0
-                                ))
-                            } else {
-                                // Still creeping: watch a new window from here.
-                                hold = None;
-                                None
-                            }
-                        };
-                        if let Some(how) = settled {
-                            end = Some(RunEnd {
-                                outcome: Outcome::Stable,
-                                stop_reason: format!(
-                                    "stable: Ek fell below {:e} x peak {how}, largest displacement {max_disp:.3e} m, at step {n}",
-                                    c.stop.tolerance
-                                ),
-                                steps: n,
-                                failed: false,
-                                max_displacement: max_disp,
-                            });
-                        }
-                    } else {
-                        hold = None;
-                    }
-                } else if n >= c.stop.min_steps && !last {
-                    let met = match c.stop.mode {
-                        StopMode::None => false,
-                        StopMode::NonslidingEnergy => {
-                            rec.kinetic_nonsliding <= c.stop.tolerance * peak
-                        }
-                        StopMode::RelativeChange => match prev_record_ek {
-                            Some(p) if ek == 0.0 => p == 0.0,
-                            Some(p) => ((ek - p) / ek).abs() < c.stop.epsilon,
-                            None => false,
-                        },
-                    };
-                    if met {
-                        let outcome = if count > 0 {
-                            Outcome::Sliding
-                        } else {
-                            Outcome::Stable
-                        };
-                        let what = match c.stop.mode {
-                            StopMode::NonslidingEnergy => format!(
-                                "E'k = {:.3e} J fell below {:e} x the peak kinetic energy {:.3e} J at step {n}",
-                                rec.kinetic_nonsliding, c.stop.tolerance, peak
-                            ),
-                            _ => format!(
-                                "relative change of Ek between records fell below {:e} at step {n}",
-                                c.stop.epsilon
-                            ),
-                        };
-                        let reason = if count > 0 {
-                            format!("{what}; {count} block(s) flagged sliding")
-                        } else {
-                            what
-                        };
-                        end = Some(RunEnd {
-                            outcome,
-                            stop_reason: reason,
-                            steps: n,
-                            failed: false,
-                            max_displacement: 0.0,
-                        });
-                    }
-                }
-                prev_record_ek = Some(ek);
+                observer.on_energy(self.trial, &rec);
+                self.energy.push(rec);
             }
         }
-        if end.is_none() && last {
-            let reason =
-                if n_steps == c.max_steps && (n_steps as f64) * dt < c.duration * (1.0 - 1e-12) {
-                    format!("max_steps = {} reached at t = {:.6} s", c.max_steps, time)
-                } else if c.stop.mode == StopMode::None {
-                    format!("duration {} s reached (stop mode none)", c.duration)
-                } else {
-                    format!(
-                        "duration {} s reached before the stop criterion was met",
-                        c.duration
-                    )
-                };
-            let failed = stage.fos.is_some();
-            if let Some(ts) = &stage.fos {
-                max_disp = max_displacement(&built.model, &ts.reference);
-            }
-            end = Some(RunEnd {
-                outcome: Outcome::Unconverged,
-                stop_reason: if failed {
-                    format!("failed: did not settle; {reason}")
-                } else {
-                    reason
-                },
+        Run {
+            dt: sim.dt(),
+            built: sim.into_built(),
+            energy: self.energy,
+            first_sliding: self.first_sliding,
+            end,
+            peak_kinetic: self.peak,
+        }
+    }
+}
+
+/// Drives `sim` to its end under `rule`: records every `record_every` steps and at the first
+/// and last step, a divergence check at least every [`DivergenceGuard::MAX_INTERVAL`] steps,
+/// the observer told of records, flags (tagged `trial`) and every step, the wall-clock
+/// limit. The step loop of every dynamic run, strength-reduction trial and timed benchmark.
+pub fn drive(
+    scene: &Scene,
+    mut sim: Simulation,
+    rule: &mut impl StopRule,
+    trial: u32,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+    t_start: Instant,
+) -> Result<Run, RunError> {
+    let budget = Budget::new(scene, sim.dt(), options);
+    let mut guard = DivergenceGuard::new(&sim);
+    let mut rec = Recorder::new(&sim, trial);
+    loop {
+        let n = sim.step();
+        let last = n == budget.n_steps;
+        let record = last || n.is_multiple_of(budget.record_every);
+        let look = record || n.is_multiple_of(budget.check_every);
+        let flow = sim.advance(look, |s| {
+            let totals = s.totals();
+            let ek = totals.kinetic;
+            let mut end = guard.check(&totals).err().map(|d| RunEnd {
+                outcome: Outcome::Diverged,
+                stop_reason: d.reason(s),
                 steps: n,
-                failed,
-                max_displacement: max_disp,
+                failed: true,
+                max_displacement: rule.displacement(),
             });
-        }
-        if let Some(e) = end {
-            stepper.synchronise(&mut built.model);
-            if energy.last().map(|r| r.step) != Some(n) {
-                // A divergence between records: record where it ended.
-                let b = &built.model.blocks;
-                let ek: f64 = b.kinetic.iter().sum();
-                if ek.is_finite() {
-                    let rec = EnergyRecord {
-                        step: n,
-                        time,
-                        kinetic: ek,
-                        kinetic_nonsliding: ek,
-                        sliding_blocks: 0,
-                    };
-                    observer.on_energy(trial, &rec);
-                    energy.push(rec);
-                }
+            rec.kinetic(ek);
+            if record && end.is_none() {
+                let r = rec.record(s, ek, observer);
+                end = rule.at_record(s, &r, rec.peak, last);
             }
-            return Ok(Run {
-                built,
-                dt,
-                energy,
-                first_sliding,
-                end: e,
-                peak_kinetic: peak,
-            });
+            if end.is_none() && last {
+                end = Some(rule.out_of_steps(s, budget.reason(scene, s, rule.can_stop())));
+            }
+            end.map_or(ControlFlow::Continue(()), ControlFlow::Break)
+        });
+        if let ControlFlow::Break(end) = flow {
+            return Ok(rec.finish(sim, end, observer));
         }
-        if check {
-            stepper.drift(&mut built.model);
-        }
-        n += 1;
+        let n = sim.step();
         let progress = Progress {
             step: n,
-            time: n as f64 * dt,
-            kinetic: last_kinetic,
+            time: sim.time(),
+            kinetic: rec.last_kinetic,
             trial,
             bracket: None,
         };
         if observer.on_step(&progress) == Control::Cancel {
             return Err(RunError::Cancelled { step: n });
         }
-        if let Some(limit) = wall_limit {
-            if n.is_multiple_of(check_every) && t_start.elapsed().as_secs_f64() > limit {
+        if let Some(limit) = budget.wall_limit {
+            if n.is_multiple_of(budget.check_every) && t_start.elapsed().as_secs_f64() > limit {
                 return Err(RunError::WallTimeExceeded {
                     limit_seconds: limit,
                     step: n,
                 });
             }
         }
-    }
-}
-
-/// Largest distance of a free block from its reference position, m.
-/// Distance of free block `i` (model order) from `reference[i]`, m.
-pub(crate) fn displacement(m: &Model, reference: &[[f64; 3]], i: usize) -> f64 {
-    let d = v3::sub(m.blocks.pos[i], reference[i]);
-    v3::dot(d, d).sqrt()
-}
-
-/// Largest [`displacement`] of any free block, m.
-fn max_displacement(m: &Model, reference: &[[f64; 3]]) -> f64 {
-    (0..m.blocks.n_free)
-        .map(|i| displacement(m, reference, i))
-        .fold(0.0, f64::max)
-}
-
-fn initial_kinetic(m: &Model) -> f64 {
-    let b = &m.blocks;
-    (0..b.n_free)
-        .map(|i| {
-            let v = b.vel[i];
-            let mut e = 0.5 * b.mass[i] * v3::dot(v, v);
-            e += 0.5 * v3::dot(b.ang_mom[i], b.omega[i]);
-            e
-        })
-        .sum()
-}
-
-/// Work done by gravity since the start, Σ m·g·(x − x0), J.
-fn gravity_work(m: &Model) -> f64 {
-    let b = &m.blocks;
-    (0..b.n_free)
-        .map(|i| b.mass[i] * v3::dot(m.gravity, v3::sub(b.pos[i], b.pos0[i])))
-        .sum()
-}
-
-/// An energy scale for "nothing should move" tolerances: Σ m·(|g|·L + |v0|²), J.
-fn energy_scale(m: &Model, length: f64) -> f64 {
-    let b = &m.blocks;
-    let g = v3::dot(m.gravity, m.gravity).sqrt();
-    let s: f64 = (0..b.n_free)
-        .map(|i| b.mass[i] * (g * length + v3::dot(b.vel[i], b.vel[i])))
-        .sum();
-    s.max(1e-300)
-}
-
-fn divergence_reason(
-    built: &Built,
-    n: u64,
-    time: f64,
-    ek: f64,
-    gained: f64,
-    in_play: f64,
-) -> String {
-    let b = &built.model.blocks;
-    let mut worst = 0usize;
-    let mut worst_e = f64::NEG_INFINITY;
-    for i in 0..b.n_free {
-        let e = b.kinetic[i];
-        if !e.is_finite() {
-            worst = i;
-            break;
-        }
-        if e > worst_e {
-            worst_e = e;
-            worst = i;
-        }
-    }
-    let id = &built.ids[built.scene_of(worst)];
-    if !ek.is_finite() || !gained.is_finite() {
-        format!("diverged at step {n} (t = {time:.6e} s): non-finite state in block \"{id}\"")
-    } else {
-        format!(
-            "diverged at step {n} (t = {time:.6e} s): {gained:.4e} J of energy appeared without a source ({:.0}% of the {in_play:.4e} J in play; kinetic {ek:.4e} J); fastest block \"{id}\"",
-            100.0 * gained / in_play.max(1e-300)
-        )
     }
 }
 
@@ -585,19 +357,11 @@ fn finite_or_zero(v: [f64; 3], bad: &mut bool) -> [f64; 3] {
     }
 }
 
-/// Builds the result document of a finished run.
-pub fn result_document(
-    scene: &Scene,
-    run: Run,
-    bound: &TimeStepBound,
-    dt: f64,
-    mut warnings: Vec<String>,
-    setup_seconds: f64,
-    wall_seconds: f64,
-) -> ResultDoc {
+/// The final state of every block (scene order), with a warning for any block whose state
+/// became non-finite (reported as zeros).
+fn block_results(run: &Run, warnings: &mut Vec<String>) -> Vec<BlockResult> {
     let built = &run.built;
-    let m = &built.model;
-    let b = &m.blocks;
+    let b = &built.model.blocks;
     let mut blocks = Vec::with_capacity(built.ids.len());
     for (s, id) in built.ids.iter().enumerate() {
         let mi = built.model_index[s];
@@ -636,6 +400,11 @@ pub fn result_document(
             angular_velocity,
         });
     }
+    blocks
+}
+
+/// The resolved joints: stiffness, strength, form and how many contacts use each.
+fn joint_reports(scene: &Scene, built: &Built) -> BTreeMap<String, JointReport> {
     let mut joints = BTreeMap::new();
     for (j, name) in built.joint_names.iter().enumerate() {
         let spec = &scene.joints[name];
@@ -654,31 +423,53 @@ pub fn result_document(
             },
         );
     }
+    joints
+}
+
+/// The settings the run used, every default resolved.
+fn settings(scene: &Scene, scene_hash: String) -> Settings {
     let c = &scene.control;
+    Settings {
+        solver_version: crate::SOLVER_VERSION.to_string(),
+        scene_hash,
+        dt_automatic: c.dt.is_none(),
+        dt_factor: c.dt_factor,
+        lp_rule: serde_json::to_value(scene.contacts.lp_rule)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default(),
+        lp_refine: scene.contacts.lp_refine,
+        damping_mass: c.damping.mass,
+        damping_contact: c.damping.contact,
+        stop: c.stop.into(),
+        record_every: c.record_every,
+        rotation: c.rotation,
+        sliding_rule: SLIDING_RULE.to_string(),
+    }
+}
+
+/// Builds the result document of a finished run of `scene` (canonical hash `scene_hash`).
+pub fn result_document(
+    scene: &Scene,
+    scene_hash: String,
+    run: Run,
+    bound: &TimeStepBound,
+    mut warnings: Vec<String>,
+    setup_seconds: f64,
+    wall_seconds: f64,
+) -> ResultDoc {
+    let blocks = block_results(&run, &mut warnings);
+    let joints = joint_reports(scene, &run.built);
+    let (built, dt) = (&run.built, run.dt);
+    let m = &built.model;
     let diagnostics = Diagnostics {
         contacts: m.n_contacts(),
         lumped_points: m.n_lps(),
         blocks: built.ids.len(),
-        free_blocks: b.n_free,
+        free_blocks: m.blocks.n_free,
         left_out: built.plan.left_out(),
         warnings,
-        settings: Settings {
-            solver_version: crate::SOLVER_VERSION.to_string(),
-            scene_hash: scene.canonical_hash(),
-            dt_automatic: c.dt.is_none(),
-            dt_factor: c.dt_factor,
-            lp_rule: serde_json::to_value(scene.contacts.lp_rule)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_string))
-                .unwrap_or_default(),
-            lp_refine: scene.contacts.lp_refine,
-            damping_mass: c.damping.mass,
-            damping_contact: c.damping.contact,
-            stop: serde_json::to_value(c.stop).unwrap_or_default(),
-            record_every: c.record_every,
-            rotation: c.rotation,
-            sliding_rule: SLIDING_RULE.to_string(),
-        },
+        settings: settings(scene, scene_hash),
         omega_max: bound.omega_max,
         peak_kinetic: run.peak_kinetic,
         setup_seconds,

@@ -17,11 +17,12 @@
 //! the least-loaded lumped points fail first and the factor measures progressive failure
 //! instead. The dynamic analysis keeps the contract's rule.
 
-use super::dynamic::{displacement, prepare, result_document, step_loop, Run, Stage, TrialStop};
+use super::dynamic::{drive, prepare, result_document, Prepared, Run};
+use super::stop::{displacement, TrialStop};
 use super::{Control, Observer, Progress, RunError, RunOptions};
-use crate::dynamics::StrengthLoss;
-use crate::result::{EnergyRecord, FosReport, FosTrial, ResultDoc};
-use crate::scene::{Scene, StopMode};
+use crate::dynamics::{Built, Simulation, StrengthLoss};
+use crate::result::{EnergyRecord, FosReport, FosTrial, Outcome, ResultDoc};
+use crate::scene::{FosSpec, Scene, StopMode};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -63,15 +64,48 @@ struct TrialResult {
     recorded: Recorded,
 }
 
-/// Runs the strength-reduction search and returns the result document with `fos`.
-pub fn run_fos(
-    scene: &Scene,
+/// Runs the strength-reduction search of `scene` (canonical hash `scene_hash`) and returns
+/// the result document with `fos`, and the scene without its block list.
+pub(super) fn run_fos(
+    scene: Scene,
+    scene_hash: String,
     options: &RunOptions,
     observer: &mut dyn Observer,
-) -> Result<ResultDoc, RunError> {
+) -> Result<(ResultDoc, Scene), RunError> {
     let t0 = Instant::now();
     let spec = scene.control.fos.unwrap_or_default();
-    let mut sc = scene.clone();
+    let (scene, mut warnings) = search_scene(scene);
+    let Prepared {
+        scene,
+        mut built,
+        bound,
+        dt,
+        warnings: setup_warnings,
+        setup_seconds,
+    } = prepare(scene)?;
+    built.plan.strength_loss = StrengthLoss::Never;
+    warnings.extend(setup_warnings);
+    let sim = Simulation::new(built, dt);
+    let trials = equilibrium(sim, &scene, &spec, options, observer, t0, &mut warnings)?;
+    let mut search = search(&trials, &scene, &spec, options, observer, &mut warnings)?;
+    let factor = search.factor(&spec);
+    let (shown_trial, shown) = search.shown(&spec);
+    let mechanism = mechanism(&shown.built, &trials.reference, spec.failure_displacement);
+    let wall = t0.elapsed().as_secs_f64();
+    let mut doc = result_document(&scene, scene_hash, shown, &bound, warnings, setup_seconds, wall);
+    doc.fos = Some(FosReport {
+        factor,
+        bracket: [search.lo, search.hi],
+        trials: search.trials,
+        mechanism,
+        shown_trial,
+    });
+    Ok((doc, scene))
+}
+
+/// The scene as the search runs it: judged by the non-sliding energy, with mass damping
+/// [`FOS_DEFAULT_MASS_DAMPING`] when it has no damping (with a warning).
+fn search_scene(mut sc: Scene) -> (Scene, Vec<String>) {
     let mut warnings = Vec::new();
     if sc.control.damping.mass == 0.0 && sc.control.damping.contact == 0.0 {
         sc.control.damping.mass = FOS_DEFAULT_MASS_DAMPING;
@@ -80,24 +114,43 @@ pub fn run_fos(
         ));
     }
     sc.control.stop.mode = StopMode::NonslidingEnergy;
-    let mut p = prepare(&sc)?;
-    p.built.plan.strength_loss = StrengthLoss::Never;
-    let (bound, dt, setup_seconds) = (p.bound, p.dt, p.setup_seconds);
-    warnings.extend(p.warnings);
+    (sc, warnings)
+}
 
-    // 1. Equilibrium at full strength, judged like a trial at F = 1 (the kinetic energy of
-    // every block, flagged or not, must die out): with E'k alone a scene whose only free block
-    // is flagged while it settles would count as at rest at once.
-    let start: Vec<[f64; 3]> = p.built.model.blocks.pos[..p.built.model.blocks.n_free].to_vec();
-    let settle = Stage {
-        trial: 0,
-        fos: Some(TrialStop {
-            failure_displacement: spec.failure_displacement,
-            reference: start,
-        }),
-    };
-    let eq = step_loop(&sc, p.built, dt, options, observer, &settle, t0)?;
-    if eq.end.outcome != crate::result::Outcome::Stable {
+/// What the search keeps to re-run trials: the equilibrium state and its full strengths.
+struct Trials {
+    /// The model at equilibrium, bonds breaking only where an LP opens.
+    base: Built,
+    /// Time step, s.
+    dt: f64,
+    /// tan φ per contact at full strength.
+    tan_phi0: Vec<f64>,
+    /// Cohesion per LP at full strength, Pa·m² (N).
+    cohesion0: Vec<f64>,
+    /// Tensile strength per LP at full strength, N.
+    tension0: Vec<f64>,
+    /// Free-block positions at equilibrium (model order), m.
+    reference: Vec<[f64; 3]>,
+}
+
+/// 1. Equilibrium at full strength, judged like a trial at F = 1 (the kinetic energy of every
+/// block, flagged or not, must die out): with E'k alone a scene whose only free block is
+/// flagged while it settles would count as at rest at once.
+fn equilibrium(
+    sim: Simulation,
+    scene: &Scene,
+    spec: &FosSpec,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+    t0: Instant,
+    warnings: &mut Vec<String>,
+) -> Result<Trials, RunError> {
+    let dt = sim.dt();
+    let b = &sim.model().blocks;
+    let start: Vec<[f64; 3]> = b.pos[..b.n_free].to_vec();
+    let mut rule = TrialStop::new(spec.failure_displacement, start, &scene.control.stop);
+    let eq = drive(scene, sim, &mut rule, 0, options, observer, t0)?;
+    if eq.end.outcome != Outcome::Stable {
         warnings.push(format!(
             "fos: at full strength the scene did not come to rest ({}: {}); trials start from that state",
             eq.end.outcome.as_str(),
@@ -106,33 +159,43 @@ pub fn run_fos(
     }
     let mut base = eq.built;
     base.plan.strength_loss = StrengthLoss::Open;
-    let tan_phi0 = base.model.contacts.tan_phi.clone();
-    let cohesion0 = base.model.lps.cohesion.clone();
-    let tension0 = base.model.lps.tension.clone();
     let n_free = base.model.blocks.n_free;
-    let reference: Vec<[f64; 3]> = base.model.blocks.pos[..n_free].to_vec();
+    Ok(Trials {
+        tan_phi0: base.model.contacts.tan_phi.clone(),
+        cohesion0: base.model.lps.cohesion.clone(),
+        tension0: base.model.lps.tension.clone(),
+        reference: base.model.blocks.pos[..n_free].to_vec(),
+        dt,
+        base,
+    })
+}
 
-    let run_trial = |factor: f64, index: u32| -> Result<TrialResult, RunError> {
+impl Trials {
+    /// 2. One trial: every joint's c, t and tan φ divided by `factor`, run from equilibrium.
+    fn run(
+        &self,
+        scene: &Scene,
+        spec: &FosSpec,
+        factor: f64,
+        index: u32,
+        options: &RunOptions,
+    ) -> Result<TrialResult, RunError> {
         let t = Instant::now();
-        let mut b = base.clone();
-        for (x, x0) in b.model.contacts.tan_phi.iter_mut().zip(&tan_phi0) {
+        let mut b = self.base.clone();
+        for (x, x0) in b.model.contacts.tan_phi.iter_mut().zip(&self.tan_phi0) {
             *x = x0 / factor;
         }
-        for (x, x0) in b.model.lps.cohesion.iter_mut().zip(&cohesion0) {
+        for (x, x0) in b.model.lps.cohesion.iter_mut().zip(&self.cohesion0) {
             *x = x0 / factor;
         }
-        for (x, x0) in b.model.lps.tension.iter_mut().zip(&tension0) {
+        for (x, x0) in b.model.lps.tension.iter_mut().zip(&self.tension0) {
             *x = x0 / factor;
         }
-        let stage = Stage {
-            trial: index,
-            fos: Some(TrialStop {
-                failure_displacement: spec.failure_displacement,
-                reference: reference.clone(),
-            }),
-        };
+        let reference = self.reference.clone();
+        let mut rule = TrialStop::new(spec.failure_displacement, reference, &scene.control.stop);
         let mut recorded = Recorded::default();
-        let run = step_loop(&sc, b, dt, options, &mut recorded, &stage, t)?;
+        let sim = Simulation::new(b, self.dt);
+        let run = drive(scene, sim, &mut rule, index, options, &mut recorded, t)?;
         let summary = FosTrial {
             factor,
             verdict: if run.end.failed { "failed" } else { "stable" }.to_string(),
@@ -146,26 +209,46 @@ pub fn run_fos(
             summary,
             recorded,
         })
-    };
+    }
+}
 
+/// The state of the bracketing search.
+struct Search {
+    /// Every trial in order.
+    trials: Vec<FosTrial>,
+    /// Largest stable factor so far (or `fos.min`).
+    lo: f64,
+    /// Smallest failed factor so far (or `fos.max`).
+    hi: f64,
+    lo_known: bool,
+    hi_known: bool,
+    /// The failed trial at the bracket's upper end (None when that trial is `moved_run`).
+    hi_run: Option<(u32, Run)>,
+    /// The failed trial with the smallest factor in which a block moved beyond the threshold
+    /// (the developed mechanism: a trial barely above the factor may only creep).
+    moved_run: Option<(f64, u32, Run)>,
+    /// The stable trial at the bracket's lower end.
+    lo_run: Option<(u32, Run)>,
+}
+
+/// 3. Brackets the factor between `fos.min` and `fos.max` and narrows the bracket, each
+/// round evaluating as many interior factors as the pool has threads, in parallel.
+fn search(
+    trials: &Trials,
+    scene: &Scene,
+    spec: &FosSpec,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+    warnings: &mut Vec<String>,
+) -> Result<Search, RunError> {
     let width = rayon::current_num_threads().max(1);
-    let mut trials: Vec<FosTrial> = Vec::new();
+    let mut s = Search::new(spec);
     let mut next_index = 1u32;
-    let mut lo = spec.min; // stable side
-    let mut hi = spec.max; // failed side
-    let mut lo_known = false;
-    let mut hi_known = false;
-    // The failed trial at the bracket's upper end (None when that trial is `moved_run`).
-    let mut hi_run: Option<(u32, Run)> = None;
-    // The failed trial with the smallest factor in which a block moved beyond the threshold
-    // (the developed mechanism: a trial barely above the factor may only creep).
-    let mut moved_run: Option<(f64, u32, Run)> = None;
-    let mut lo_run: Option<(u32, Run)> = None;
     // Round 0 evaluates the two ends; later rounds `width` interior points.
     let mut candidates = vec![spec.min, spec.max];
     loop {
-        if trials.len() as u32 + candidates.len() as u32 > spec.max_trials {
-            let room = spec.max_trials.saturating_sub(trials.len() as u32) as usize;
+        if s.trials.len() as u32 + candidates.len() as u32 > spec.max_trials {
+            let room = spec.max_trials.saturating_sub(s.trials.len() as u32) as usize;
             candidates.truncate(room);
         }
         if candidates.is_empty() {
@@ -180,7 +263,7 @@ pub fn run_fos(
             time: 0.0,
             kinetic: 0.0,
             trial: next_index,
-            bracket: Some([lo, hi]),
+            bracket: Some([s.lo, s.hi]),
         };
         if observer.on_step(&progress) == Control::Cancel {
             return Err(RunError::Cancelled { step: 0 });
@@ -191,104 +274,129 @@ pub fn run_fos(
             .map(|(k, &f)| (f, next_index + k as u32))
             .collect();
         next_index += candidates.len() as u32;
-        let results: Vec<Result<TrialResult, RunError>> =
-            indexed.par_iter().map(|&(f, i)| run_trial(f, i)).collect();
-        let mut round = Vec::new();
-        for r in results {
-            round.push(r?);
-        }
+        let results: Vec<Result<TrialResult, RunError>> = indexed
+            .par_iter()
+            .map(|&(f, i)| trials.run(scene, spec, f, i, options))
+            .collect();
+        let round = results.into_iter().collect::<Result<Vec<_>, _>>()?;
         for r in round {
-            let TrialResult {
-                index,
-                run,
-                summary,
-                recorded,
-            } = r;
-            recorded.replay(observer);
-            let f = summary.factor;
-            if !run.end.failed {
-                if f >= lo || !lo_known {
-                    lo = f;
-                    lo_known = true;
-                    lo_run = Some((index, run));
-                }
-            } else {
-                let moved = run.end.max_displacement > spec.failure_displacement;
-                let closest = f <= hi || !hi_known;
-                if closest {
-                    hi = f;
-                    hi_known = true;
-                }
-                if moved && moved_run.as_ref().is_none_or(|(m, _, _)| f < *m) {
-                    moved_run = Some((f, index, run));
-                    if closest {
-                        hi_run = None;
-                    }
-                } else if closest {
-                    hi_run = Some((index, run));
-                }
-            }
-            trials.push(summary);
+            s.absorb(r, spec, observer);
         }
-        if trials.len() == 2 {
-            // Both ends evaluated.
-            if !lo_known {
-                warnings.push(format!("fos: the scene fails even at the lowest trial factor {}: the factor is below it", spec.min));
-                break;
-            }
-            if !hi_known {
-                warnings.push(format!("fos: the scene is stable even at the highest trial factor {}: the factor is above it", spec.max));
-                break;
-            }
-        }
-        if lo_known && hi_known && lo > hi {
-            warnings.push(format!(
-                "fos: the trials are not monotonic (stable at {lo}, failed at {hi}); the factor is uncertain in between"
-            ));
-            break;
-        }
-        if hi - lo <= spec.tolerance {
+        if s.done(spec, warnings) {
             break;
         }
         candidates = (1..=width)
-            .map(|k| lo + (hi - lo) * k as f64 / (width + 1) as f64)
+            .map(|k| s.lo + (s.hi - s.lo) * k as f64 / (width + 1) as f64)
             .collect();
     }
-    let factor = match (lo_known, hi_known) {
-        (true, true) => 0.5 * (lo + hi),
-        (true, false) => spec.max,
-        _ => spec.min,
-    };
-    // The result describes the failure mechanism at a factor just above the reported one (the
-    // contract): the failed trial nearest above it in which a block moved beyond the threshold,
-    // when that is within one `tolerance` of the bracket's upper end (the trial right at the
-    // upper end may only creep), else the failed trial at the upper end; when no trial failed,
-    // the most reduced stable one.
-    let developed = moved_run
-        .filter(|(f, _, _)| *f <= hi + spec.tolerance)
-        .map(|(_, i, r)| (i, r));
-    let (shown_trial, shown) = developed
-        .or(hi_run)
-        .or(lo_run)
-        .expect("at least one trial ran");
-    let mechanism: Vec<String> = {
-        let m = &shown.built.model;
-        (0..n_free)
-            .filter(|&i| {
-                m.blocks.sliding[i] || displacement(m, &reference, i) > spec.failure_displacement
-            })
-            .map(|i| shown.built.ids[shown.built.scene_of(i)].clone())
-            .collect()
-    };
-    let wall = t0.elapsed().as_secs_f64();
-    let mut doc = result_document(&sc, shown, &bound, dt, warnings, setup_seconds, wall);
-    doc.fos = Some(FosReport {
-        factor,
-        bracket: [lo, hi],
-        trials,
-        mechanism,
-        shown_trial,
-    });
-    doc.diagnostics.settings.scene_hash = scene.canonical_hash();
-    Ok(doc)
+    Ok(s)
+}
+
+impl Search {
+    fn new(spec: &FosSpec) -> Self {
+        Search {
+            trials: Vec::new(),
+            lo: spec.min,
+            hi: spec.max,
+            lo_known: false,
+            hi_known: false,
+            hi_run: None,
+            moved_run: None,
+            lo_run: None,
+        }
+    }
+
+    /// Takes a finished trial into the bracket (its observer calls replayed in trial order).
+    fn absorb(&mut self, r: TrialResult, spec: &FosSpec, observer: &mut dyn Observer) {
+        let TrialResult {
+            index,
+            run,
+            summary,
+            recorded,
+        } = r;
+        recorded.replay(observer);
+        let f = summary.factor;
+        if !run.end.failed {
+            if f >= self.lo || !self.lo_known {
+                self.lo = f;
+                self.lo_known = true;
+                self.lo_run = Some((index, run));
+            }
+        } else {
+            let moved = run.end.max_displacement > spec.failure_displacement;
+            let closest = f <= self.hi || !self.hi_known;
+            if closest {
+                self.hi = f;
+                self.hi_known = true;
+            }
+            if moved && self.moved_run.as_ref().is_none_or(|(m, _, _)| f < *m) {
+                self.moved_run = Some((f, index, run));
+                if closest {
+                    self.hi_run = None;
+                }
+            } else if closest {
+                self.hi_run = Some((index, run));
+            }
+        }
+        self.trials.push(summary);
+    }
+
+    /// Whether the search is over after a round (with a warning when it is not converged).
+    fn done(&self, spec: &FosSpec, warnings: &mut Vec<String>) -> bool {
+        let (lo, hi) = (self.lo, self.hi);
+        if self.trials.len() == 2 {
+            // Both ends evaluated.
+            if !self.lo_known {
+                warnings.push(format!("fos: the scene fails even at the lowest trial factor {}: the factor is below it", spec.min));
+                return true;
+            }
+            if !self.hi_known {
+                warnings.push(format!("fos: the scene is stable even at the highest trial factor {}: the factor is above it", spec.max));
+                return true;
+            }
+        }
+        if self.lo_known && self.hi_known && lo > hi {
+            warnings.push(format!(
+                "fos: the trials are not monotonic (stable at {lo}, failed at {hi}); the factor is uncertain in between"
+            ));
+            return true;
+        }
+        hi - lo <= spec.tolerance
+    }
+
+    /// The factor of safety: the bracket's middle, or the end of the range it lies beyond.
+    fn factor(&self, spec: &FosSpec) -> f64 {
+        match (self.lo_known, self.hi_known) {
+            (true, true) => 0.5 * (self.lo + self.hi),
+            (true, false) => spec.max,
+            _ => spec.min,
+        }
+    }
+
+    /// The trial the result shows: the failure mechanism at a factor just above the reported
+    /// one (the contract): the failed trial nearest above it in which a block moved beyond
+    /// the threshold, when that is within one `tolerance` of the bracket's upper end (the
+    /// trial right at the upper end may only creep), else the failed trial at the upper end;
+    /// when no trial failed, the most reduced stable one.
+    fn shown(&mut self, spec: &FosSpec) -> (u32, Run) {
+        let hi = self.hi;
+        let developed = self
+            .moved_run
+            .take()
+            .filter(|(f, _, _)| *f <= hi + spec.tolerance)
+            .map(|(_, i, r)| (i, r));
+        developed
+            .or(self.hi_run.take())
+            .or(self.lo_run.take())
+            .expect("at least one trial ran")
+    }
+}
+
+/// The mechanism: blocks flagged, or moved beyond `failure_displacement` from `reference`.
+fn mechanism(shown: &Built, reference: &[[f64; 3]], failure_displacement: f64) -> Vec<String> {
+    let m = &shown.model;
+    (0..m.blocks.n_free)
+        .filter(|&i| m.blocks.sliding[i] || displacement(m, reference, i) > failure_displacement)
+        .map(|i| shown.ids[shown.scene_of(i)].clone())
+        .collect()
 }

@@ -1,6 +1,8 @@
-//! Drivers: one dynamic run of a scene and factor-of-safety searches, with the stop criteria of
-//! the seed paper (eq. 24, 25), divergence detection and the result document; and the
-//! kinematic / limit-equilibrium check of slope scenes ([`kinematics`]).
+//! Drivers: one dynamic run of a scene and factor-of-safety searches, with the stop rules of
+//! the seed paper (eq. 24, 25) and of strength-reduction trials ([`stop`]), the divergence
+//! guard and the result document; and the kinematic / limit-equilibrium check of slope scenes
+//! ([`kinematics`]). Every run goes through [`dynamic::drive`], which drives a
+//! [`crate::dynamics::Simulation`] (the one place the step protocol lives).
 //!
 //! A caller (the CLI, the service's worker, a benchmark) passes an [`Observer`] that sees the
 //! energy records and slide-flag transitions as they happen and can cancel the run.
@@ -8,6 +10,7 @@
 pub mod dynamic;
 pub mod fos;
 pub mod kinematics;
+pub mod stop;
 
 use crate::result::{EnergyRecord, ResultDoc};
 use crate::scene::Analysis;
@@ -90,40 +93,23 @@ pub enum RunError {
     ThreadPool(String),
 }
 
-/// Runs a validated scene to its end and returns the result document.
+/// Runs a validated scene to its end and returns the result document. The run owns its
+/// scene: its block list is released once the model is built (the run needs only the
+/// model; for a million blocks that is ~300 MB less held through the run), and a
+/// factor-of-safety search keeps the equilibrium model it re-runs its trials from.
+/// `diagnostics.settings.scene_hash` is the whole scene's.
 pub fn run(
-    scene: &Scene,
+    scene: Scene,
     options: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<ResultDoc, RunError> {
-    let pool = thread_pool(options)?;
-    pool.install(|| {
-        let mut doc = match scene.control.analysis {
-            Analysis::Dynamic => dynamic::run_dynamic(scene, options, observer),
-            Analysis::Fos => fos::run_fos(scene, options, observer),
-        }?;
-        attach_kinematics(scene, &mut doc);
-        Ok(doc)
-    })
-}
-
-/// [`run`] for a caller that owns its scene (`slopedem run`, the service's workers): a dynamic
-/// analysis of a scene with a block list releases the list once the model is built, since
-/// the run needs only the model; for a million blocks that is ~300 MB less held through the
-/// run. The result document is the same as [`run`]'s, scene hash included.
-pub fn run_owned(
-    mut scene: Scene,
-    options: &RunOptions,
-    observer: &mut dyn Observer,
-) -> Result<ResultDoc, RunError> {
-    if scene.control.analysis != Analysis::Dynamic || scene.blocks.is_none() {
-        return run(&scene, options, observer);
-    }
     let hash = scene.canonical_hash();
     let pool = thread_pool(options)?;
     pool.install(|| {
-        let mut doc = dynamic::run_dynamic_taking_blocks(&mut scene, options, observer)?;
-        doc.diagnostics.settings.scene_hash = hash;
+        let (mut doc, scene) = match scene.control.analysis {
+            Analysis::Dynamic => dynamic::run_dynamic(scene, hash, options, observer),
+            Analysis::Fos => fos::run_fos(scene, hash, options, observer),
+        }?;
         attach_kinematics(&scene, &mut doc);
         Ok(doc)
     })
@@ -203,21 +189,20 @@ mod tests {
     }
 
     #[test]
-    fn an_owned_scene_gives_the_same_result_with_its_block_list_released() {
+    fn a_run_releases_the_block_list_and_keeps_the_whole_scene_hash() {
         let scene =
             parse_scene(include_str!("../../../../examples/stack-of-five.json")).expect("scene");
-        let borrowed = run(&scene, &RunOptions::default(), &mut NoObserver).expect("run");
-        let owned = run_owned(scene.clone(), &RunOptions::default(), &mut NoObserver).expect("run");
-        assert_eq!(without_timings(&owned), without_timings(&borrowed));
+        let first = run(scene.clone(), &RunOptions::default(), &mut NoObserver).expect("run");
+        let again = run(scene.clone(), &RunOptions::default(), &mut NoObserver).expect("run");
+        assert_eq!(without_timings(&again), without_timings(&first));
         assert_eq!(
-            owned.diagnostics.settings.scene_hash,
+            again.diagnostics.settings.scene_hash,
             scene.canonical_hash(),
             "the hash is the whole scene's"
         );
-        // The owned path really takes the list: the set-up sees no blocks in the scene.
-        let mut taken = scene.clone();
-        let p = dynamic::prepare_taking_blocks(&mut taken).expect("prepare");
-        assert!(taken.blocks.is_none());
+        // Set-up really takes the list: the prepared scene has no blocks.
+        let p = dynamic::prepare(scene.clone()).expect("prepare");
+        assert!(p.scene.blocks.is_none());
         assert_eq!(
             p.built.ids.len(),
             scene.blocks.as_ref().map_or(0, |b| b.len())
@@ -238,7 +223,7 @@ mod tests {
     #[test]
     fn a_slope_result_carries_kinematics_and_warns_when_the_factors_disagree() {
         let scene = planar_slope("fos");
-        let mut doc = run(&scene, &RunOptions::default(), &mut NoObserver).expect("run");
+        let mut doc = run(scene.clone(), &RunOptions::default(), &mut NoObserver).expect("run");
         let k = doc.kinematics.clone().expect("kinematics");
         let le = k["summary"]["min_factor"]["factor"]
             .as_f64()
@@ -274,7 +259,7 @@ mod tests {
         assert!(!compared(&doc), "{:?}", doc.diagnostics.warnings);
         // A dynamic run of the same slope carries the report too, with nothing to compare.
         let dynamic = run(
-            &planar_slope("dynamic"),
+            planar_slope("dynamic"),
             &RunOptions::default(),
             &mut NoObserver,
         )

@@ -1,4 +1,5 @@
-//! The block pass: central differences (seed eq. 2, 3).
+//! The block pass: central differences (seed eq. 2, 3), with the scene's [`BlockTerm`]s
+//! (gravity, mass damping, and any load added later: see `terms.rs`).
 //!
 //! Kick: v(n+½) = v(n−½) + F(n)·Δt/m and L(n+½) = L(n−½) + M(n)·Δt (angular momentum,
 //! world frame), centred when mass damping is on (see [`super::damping`]). The first kick is a
@@ -8,7 +9,7 @@
 //! are included exactly, |L| is kept exactly when no moment acts, and a symmetric top (two
 //! equal principal moments) precesses exactly.
 
-use super::damping::DampingMatrices;
+use super::terms::{BlockTerm, ZERO_FORCE};
 use super::model::{BlockState, Contacts};
 use super::par::SharedMut;
 use super::v3::*;
@@ -31,11 +32,10 @@ pub(crate) struct KickMode {
 
 /// The block pass: gather, kick, and (when `mode.drift`) drift every free block, in parallel
 /// over the fixed `chunks` of block indices.
-pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
+pub(crate) fn block_pass<const ROT: bool, T: BlockTerm>(
     b: &mut BlockState,
     c: &Contacts,
-    damping: &[DampingMatrices],
-    gravity: [f64; 3],
+    terms: &T,
     dt: f64,
     chunks: &[usize],
     mode: KickMode,
@@ -85,8 +85,9 @@ pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
         for i in i0..i1 {
             let o = i - i0;
             let m = mass[i];
-            let mut f = scale(gravity, m);
+            let mut f = ZERO_FORCE;
             let mut mom = [0.0; 3];
+            terms.load(i, m, &mut f, &mut mom);
             let mut slide = false;
             for &e in &gather[gather_start[i] as usize..gather_start[i + 1] as usize] {
                 let ci = (e >> 1) as usize;
@@ -109,32 +110,18 @@ pub(crate) fn block_pass<const ROT: bool, const MD: bool>(
                 sliding[o] = slide;
             }
             let v_old = vel[o];
-            let v_new = if MD {
-                let d = &damping[i];
-                let (a, bm) = if mode.first {
-                    (&d.at_half, &d.bt_half)
-                } else {
-                    (&d.at, &d.bt)
-                };
-                add(mat_vec(a, v_old), mat_vec(bm, f))
-            } else {
-                add(v_old, scale(f, h * inv_mass[i]))
+            let v_new = match terms.kick_velocity(i, mode.first, v_old, f) {
+                Some(v) => v,
+                None => add(v_old, scale(f, h * inv_mass[i])),
             };
             vel[o] = v_new;
             let mut l_old = [0.0; 3];
             let mut l_new = [0.0; 3];
             if ROT {
                 l_old = ang[o];
-                l_new = if MD {
-                    let d = &damping[i];
-                    let (a, bm) = if mode.first {
-                        (&d.ar_half, &d.br_half)
-                    } else {
-                        (&d.ar, &d.br)
-                    };
-                    add(mat_vec(a, l_old), mat_vec(bm, mom))
-                } else {
-                    add(l_old, scale(mom, h))
+                l_new = match terms.kick_momentum(i, mode.first, l_old, mom) {
+                    Some(l) => l,
+                    None => add(l_old, scale(mom, h)),
                 };
                 ang[o] = l_new;
             }

@@ -1,7 +1,13 @@
 //! Dynamics of the block system: the model laid out for the step loop (structure of arrays),
-//! the [`StepPlan`] compiled from the scene, the contact kernel (lumped-point forces), the
-//! integrator (central differences, seed eq. 2–3, with a free-rotor splitting for rotation),
-//! damping, and the guaranteed time-step bound.
+//! the [`StepPlan`] compiled from the scene, the [`Simulation`] that owns the step protocol
+//! (the order of forces, kick, drift and synchronise), the contact kernel (lumped-point
+//! forces), the integrator (central differences, seed eq. 2–3, with a free-rotor splitting
+//! for rotation), the [`BlockTerm`]s (gravity, mass damping: the one way in for a load), the
+//! [`DivergenceGuard`] and the guaranteed time-step bound.
+//!
+//! Where things go: a new load on the blocks (water pressure, bolts, a seismic coefficient, a
+//! moving base, deformable blocks' springs) is a [`BlockTerm`] (see [`terms`]); a new stop rule
+//! is an `analysis::stop::StopRule`; neither touches the protocol in [`Simulation::advance`].
 //!
 //! One step is a pass over the contacts (each contact's lumped points, writing one force and
 //! two moments per contact) and a pass over the free blocks (gathering those in a fixed order,
@@ -15,13 +21,16 @@ mod model;
 mod par;
 mod plan;
 pub(crate) mod setup;
+mod simulation;
 mod stepper;
+pub mod terms;
 mod timestep;
 pub mod v3;
 
 pub use integrate::free_rotor;
 pub use model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 pub use plan::{StepPlan, StrengthLoss};
-pub use setup::{build_from_blocks, build_model, build_model_taking_blocks, Built};
-pub use stepper::{StepMode, Stepper};
+pub use setup::{build_from_blocks, build_model, Built};
+pub use simulation::{Divergence, DivergenceGuard, EnergyTotals, Simulation};
+pub use terms::{BlockTerm, Gravity, MassDamping};
 pub use timestep::{frequency_bound, TimeStepBound};

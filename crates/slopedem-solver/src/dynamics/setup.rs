@@ -47,12 +47,14 @@ pub struct Built {
     pub order: Vec<usize>,
 }
 
-/// Builds the model of a validated scene (blocks given explicitly).
-pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
-    match (&scene.blocks, &scene.slope) {
+/// Builds the model of a validated scene. A block list is taken out of `scene` (which keeps
+/// everything else) and released as soon as the polyhedra are built, so that it is not
+/// resident through contact detection and the run; a slope form is cut into blocks.
+pub fn build_model(scene: &mut Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
+    match (scene.blocks.take(), &scene.slope) {
         (Some(b), _) => build_from_blocks(
             scene,
-            Cow::Borrowed(b),
+            Cow::Owned(b),
             &scene.contacts.pairs,
             mass_damping_dt,
         ),
@@ -71,21 +73,6 @@ pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built,
             "blocks",
             "missing: give blocks or slope",
         )),
-    }
-}
-
-/// Builds the model of a validated scene whose block list the caller hands over: the list is
-/// taken out of `scene` (which keeps everything else) and released as soon as the polyhedra
-/// are built, so that it is not resident through contact detection and the run. For callers
-/// that own their scene (`slopedem bench grid`, [`crate::analysis::run_owned`]); the model is
-/// the same as [`build_model`]'s.
-pub fn build_model_taking_blocks(
-    scene: &mut Scene,
-    mass_damping_dt: Option<f64>,
-) -> Result<Built, SceneError> {
-    match scene.blocks.take() {
-        Some(b) => build_from_blocks(scene, Cow::Owned(b), &scene.contacts.pairs, mass_damping_dt),
-        None => build_model(scene, mass_damping_dt),
     }
 }
 

@@ -1,10 +1,12 @@
-//! One step of the loop, with the [`StepPlan`]'s choices resolved to monomorphised kernels.
+//! The passes of one step, with the [`StepPlan`]'s choices resolved to monomorphised kernels.
+//! Their order (kick, drift, synchronise) is [`super::Simulation`]'s alone.
 
 use super::integrate::{self, KickMode};
 use super::kernel::contact_pass;
 use super::model::Model;
 use super::par::chunk_bounds;
 use super::plan::StepPlan;
+use super::terms::{Gravity, MassDamping};
 
 /// Contacts per parallel task (fixed, so results never depend on the thread count).
 const CONTACT_CHUNK: usize = 512;
@@ -13,7 +15,7 @@ const BLOCK_CHUNK: usize = 1024;
 
 /// What a step must compute besides the motion itself.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct StepMode {
+pub(crate) struct StepMode {
     /// Save the pre-kick velocities (the step may be the last).
     pub save: bool,
     /// Per-block kinetic energy at the step.
@@ -26,18 +28,18 @@ pub struct StepMode {
 
 /// Runs steps of a model with a fixed plan and time step.
 #[derive(Debug, Clone)]
-pub struct Stepper {
+pub(crate) struct Stepper {
     /// Time step, s.
-    pub dt: f64,
+    pub(crate) dt: f64,
     /// The plan.
-    pub plan: StepPlan,
+    pub(crate) plan: StepPlan,
     contact_chunks: Vec<usize>,
     block_chunks: Vec<usize>,
 }
 
 impl Stepper {
     /// Prepares the fixed parallel chunks of `model`.
-    pub fn new(model: &Model, plan: StepPlan, dt: f64) -> Self {
+    pub(crate) fn new(model: &Model, plan: StepPlan, dt: f64) -> Self {
         Stepper {
             dt,
             plan,
@@ -48,7 +50,7 @@ impl Stepper {
 
     /// Forces at the current positions, then the kick of every free block (and its drift, when
     /// `mode.drift`). `first` marks the opening half-step kick (no shear increment yet).
-    pub fn forces_and_kick(&self, m: &mut Model, first: bool, mode: StepMode) {
+    pub(crate) fn forces_and_kick(&self, m: &mut Model, first: bool, mode: StepMode) {
         let dt_shear = if first { 0.0 } else { self.dt };
         let p = self.plan;
         let track = mode.track && p.sliding_flags;
@@ -89,26 +91,27 @@ impl Stepper {
             track,
             drift: mode.drift,
         };
-        let md = p.mass_damping && !m.mass_damping.is_empty();
-        let (b, c, d, g) = (&mut m.blocks, &m.contacts, &m.mass_damping, m.gravity);
-        match (p.rotation, md) {
-            (false, false) => {
-                integrate::block_pass::<false, false>(b, c, d, g, self.dt, &self.block_chunks, km)
-            }
-            (false, true) => {
-                integrate::block_pass::<false, true>(b, c, d, g, self.dt, &self.block_chunks, km)
-            }
-            (true, false) => {
-                integrate::block_pass::<true, false>(b, c, d, g, self.dt, &self.block_chunks, km)
-            }
-            (true, true) => {
-                integrate::block_pass::<true, true>(b, c, d, g, self.dt, &self.block_chunks, km)
-            }
+        self.block_terms(m, km);
+    }
+
+    /// The block pass with the scene's [`super::terms::BlockTerm`]s: the plan picks the tuple
+    /// of terms, and the pass is monomorphised on it (a new load adds a flag and an arm here).
+    fn block_terms(&self, m: &mut Model, km: KickMode) {
+        let md = self.plan.mass_damping && !m.mass_damping.is_empty();
+        let (b, c) = (&mut m.blocks, &m.contacts);
+        let gravity = Gravity(m.gravity);
+        let damping = MassDamping(&m.mass_damping);
+        let (dt, ch) = (self.dt, &self.block_chunks[..]);
+        match (self.plan.rotation, md) {
+            (false, false) => integrate::block_pass::<false, _>(b, c, &(gravity, ()), dt, ch, km),
+            (false, true) => integrate::block_pass::<false, _>(b, c, &(gravity, damping), dt, ch, km),
+            (true, false) => integrate::block_pass::<true, _>(b, c, &(gravity, ()), dt, ch, km),
+            (true, true) => integrate::block_pass::<true, _>(b, c, &(gravity, damping), dt, ch, km),
         }
     }
 
     /// Moves every free block over one step with its new half-step velocities.
-    pub fn drift(&self, m: &mut Model) {
+    pub(crate) fn drift(&self, m: &mut Model) {
         if self.plan.rotation {
             integrate::drift::<true>(&mut m.blocks, self.dt, &self.block_chunks)
         } else {
@@ -118,7 +121,7 @@ impl Stepper {
 
     /// Ends the run on the step just kicked (which must have had `save`): velocities at the
     /// step itself.
-    pub fn synchronise(&self, m: &mut Model) {
+    pub(crate) fn synchronise(&self, m: &mut Model) {
         integrate::synchronise(&mut m.blocks, self.plan.rotation)
     }
 }
