@@ -1329,7 +1329,6 @@ fn md_orders(s: &mut String, suite: &Suite) {
         &rows,
     ));
     s.push_str("\nThe observed order is the least-squares slope of ln(error) against ln(dt_factor) (against ln 2^-r for the toppling thresholds) over the points above round-off (1e-11). `plateau` cases have an error that does not come from the time step (the elastic start-up of a sliding block, a static state); `exact` cases are exact for the scheme, so their error is round-off or the floor of the measurement.\n\n");
-
 }
 
 /// The 3DEC verification block: its regimes against lp_refine, and what changes them.
@@ -1391,7 +1390,6 @@ fn md_regimes(s: &mut String, suite: &Suite) {
         }
     }
     s.push('\n');
-
 }
 
 /// The note on one (kn, case) row group of the regime table: where it changes regime, why,
@@ -1480,7 +1478,6 @@ fn md_thresholds(s: &mut String, suite: &Suite) {
         &rows,
     ));
     s.push('\n');
-
 }
 
 /// Every case and setting, one table per case.

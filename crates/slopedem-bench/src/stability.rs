@@ -15,8 +15,8 @@ use serde::Serialize;
 use serde_json::{json, Value};
 use slopedem_solver::analysis::{dynamic, NoObserver};
 use slopedem_solver::dynamics::Simulation;
-use std::ops::ControlFlow;
 use slopedem_solver::result::{Outcome, ResultDoc};
+use std::ops::ControlFlow;
 use std::path::Path;
 use std::time::Instant;
 

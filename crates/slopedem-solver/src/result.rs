@@ -297,10 +297,16 @@ impl BlockResult {
 
 impl JointReport {
     fn is_finite(&self) -> bool {
-        [self.kn, self.ks, self.friction_deg, self.cohesion, self.tensile_strength]
-            .into_iter()
-            .chain(self.pi1)
-            .all(f64::is_finite)
+        [
+            self.kn,
+            self.ks,
+            self.friction_deg,
+            self.cohesion,
+            self.tensile_strength,
+        ]
+        .into_iter()
+        .chain(self.pi1)
+        .all(f64::is_finite)
     }
 }
 

@@ -180,7 +180,11 @@ impl Budget {
         let c = &scene.control;
         let (n, dt) = (self.n_steps, sim.dt());
         if n == c.max_steps && (n as f64) * dt < c.duration * (1.0 - 1e-12) {
-            format!("max_steps = {} reached at t = {:.6} s", c.max_steps, sim.time())
+            format!(
+                "max_steps = {} reached at t = {:.6} s",
+                c.max_steps,
+                sim.time()
+            )
         } else if !can_stop {
             format!("duration {} s reached (stop mode none)", c.duration)
         } else {
@@ -218,7 +222,11 @@ impl Recorder {
     /// Notes the kinetic energy of a looked step, J.
     fn kinetic(&mut self, ek: f64) {
         self.peak = self.peak.max(if ek.is_finite() { ek } else { 0.0 });
-        self.last_kinetic = if ek.is_finite() { ek } else { self.last_kinetic };
+        self.last_kinetic = if ek.is_finite() {
+            ek
+        } else {
+            self.last_kinetic
+        };
     }
 
     /// The energy record of a record step, with the slide-flag transitions since the last.

@@ -92,7 +92,15 @@ pub(super) fn run_fos(
     let (shown_trial, shown) = search.shown(&spec);
     let mechanism = mechanism(&shown.built, &trials.reference, spec.failure_displacement);
     let wall = t0.elapsed().as_secs_f64();
-    let mut doc = result_document(&scene, scene_hash, shown, &bound, warnings, setup_seconds, wall);
+    let mut doc = result_document(
+        &scene,
+        scene_hash,
+        shown,
+        &bound,
+        warnings,
+        setup_seconds,
+        wall,
+    );
     doc.fos = Some(FosReport {
         factor,
         bracket: [search.lo, search.hi],
@@ -133,7 +141,7 @@ struct Trials {
     reference: Vec<[f64; 3]>,
 }
 
-/// 1. Equilibrium at full strength, judged like a trial at F = 1 (the kinetic energy of every
+/// Stage 1, equilibrium at full strength, judged like a trial at F = 1 (the kinetic energy of every
 /// block, flagged or not, must die out): with E'k alone a scene whose only free block is
 /// flagged while it settles would count as at rest at once.
 fn equilibrium(
@@ -171,7 +179,7 @@ fn equilibrium(
 }
 
 impl Trials {
-    /// 2. One trial: every joint's c, t and tan φ divided by `factor`, run from equilibrium.
+    /// Stage 2, one trial: every joint's c, t and tan φ divided by `factor`, run from equilibrium.
     fn run(
         &self,
         scene: &Scene,
@@ -231,7 +239,7 @@ struct Search {
     lo_run: Option<(u32, Run)>,
 }
 
-/// 3. Brackets the factor between `fos.min` and `fos.max` and narrows the bracket, each
+/// Stage 3: brackets the factor between `fos.min` and `fos.max` and narrows the bracket, each
 /// round evaluating as many interior factors as the pool has threads, in parallel.
 fn search(
     trials: &Trials,

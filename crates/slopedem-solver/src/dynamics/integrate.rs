@@ -9,9 +9,9 @@
 //! are included exactly, |L| is kept exactly when no moment acts, and a symmetric top (two
 //! equal principal moments) precesses exactly.
 
-use super::terms::{BlockTerm, ZERO_FORCE};
 use super::model::{BlockState, Contacts};
 use super::par::SharedMut;
+use super::terms::{BlockTerm, ZERO_FORCE};
 use super::v3::*;
 use rayon::prelude::*;
 

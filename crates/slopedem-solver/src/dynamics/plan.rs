@@ -1,6 +1,8 @@
 //! The step plan: which terms of the step loop a scene needs, chosen once before the loop.
-//! Each flag selects a monomorphised variant of the kernels (const generics), so nothing is
-//! tested per lumped point per step.
+//! Each flag selects a monomorphised variant of the kernels (const generics, and the tuple of
+//! [`super::BlockTerm`]s the block pass is compiled for: `mass_damping` puts
+//! [`super::MassDamping`] in it, gravity is always there), so nothing is tested per lumped
+//! point or block per step. A new load adds its flag here (see [`super::terms`]).
 
 /// What enters the hot loop for this scene.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -52,12 +52,9 @@ pub struct Built {
 /// resident through contact detection and the run; a slope form is cut into blocks.
 pub fn build_model(scene: &mut Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
     match (scene.blocks.take(), &scene.slope) {
-        (Some(b), _) => build_from_blocks(
-            scene,
-            Cow::Owned(b),
-            &scene.contacts.pairs,
-            mass_damping_dt,
-        ),
+        (Some(b), _) => {
+            build_from_blocks(scene, Cow::Owned(b), &scene.contacts.pairs, mass_damping_dt)
+        }
         (None, Some(_)) => {
             let (specs, mut pairs, generated, warnings) = crate::scene::slope::expand_slope(scene)?;
             // The scene's own pairs (naming generated ids) override the generated joints.

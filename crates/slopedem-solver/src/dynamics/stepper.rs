@@ -104,7 +104,9 @@ impl Stepper {
         let (dt, ch) = (self.dt, &self.block_chunks[..]);
         match (self.plan.rotation, md) {
             (false, false) => integrate::block_pass::<false, _>(b, c, &(gravity, ()), dt, ch, km),
-            (false, true) => integrate::block_pass::<false, _>(b, c, &(gravity, damping), dt, ch, km),
+            (false, true) => {
+                integrate::block_pass::<false, _>(b, c, &(gravity, damping), dt, ch, km)
+            }
             (true, false) => integrate::block_pass::<true, _>(b, c, &(gravity, ()), dt, ch, km),
             (true, true) => integrate::block_pass::<true, _>(b, c, &(gravity, damping), dt, ch, km),
         }
