@@ -209,3 +209,29 @@ fn a_factor_of_safety_search_names_its_bad_settings() {
     v["control"]["fos"] = json!({ "max_trials": 2 });
     parse_scene(&v.to_string()).expect("two trials are enough to try both ends");
 }
+
+/// Issue 19, item 12: a subnormal density, or a block whose mass or inertia vanishes, made
+/// the solver's mass matrix singular and panicked in set-up of a factor-of-safety run. Both
+/// are rejected at validation, naming the field; a reasonable tiny block still passes.
+#[test]
+fn vanishing_densities_and_masses_are_rejected_not_run_into_a_panic() {
+    let mut v = base();
+    v["control"]["analysis"] = json!("fos");
+    v["control"]["damping"] = json!({"mass": 0.1, "contact": 0.0});
+    v["materials"]["rock"]["density"] = json!(1e-320);
+    let (path, message) = rejected(&v);
+    assert_eq!(path, "materials.rock.density", "{message}");
+    assert!(message.contains("subnormal"), "{message}");
+
+    // Normal density, but a block so small its mass and inertia underflow.
+    v["materials"]["rock"]["density"] = json!(1e-290);
+    v["blocks"][1]["box"]["size"] = json!([1e-4, 1e-4, 1e-4]);
+    let (path, message) = rejected(&v);
+    assert_eq!(path, "blocks[1]", "{message}");
+    assert!(message.contains("mass"), "{message}");
+
+    // Small but physical: a 1 mm grain of rock is fine.
+    v["materials"]["rock"]["density"] = json!(2600.0);
+    v["blocks"][1]["box"]["size"] = json!([1e-3, 1e-3, 1e-3]);
+    parse_scene(&v.to_string()).unwrap();
+}

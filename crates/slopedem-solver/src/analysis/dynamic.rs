@@ -148,7 +148,7 @@ fn choose_time_step(scene: &Scene, mut built: Built, t0: Instant) -> Result<Prep
             dt
         }
     };
-    built.set_time_step(c.damping.mass, dt);
+    built.set_time_step(c.damping.mass, dt)?;
     Ok(Prepared {
         built,
         bound,

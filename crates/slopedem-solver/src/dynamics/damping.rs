@@ -70,6 +70,8 @@ pub fn critical_damping(
 
 impl DampingMatrices {
     /// Builds the update matrices for time step `dt` (and dt/2 for the opening half step).
+    /// Fails, naming the matrix, when M + hC/2 or E + hC/2·I⁻¹ has no finite inverse (a mass
+    /// or inertia that vanishes; validation rejects such scenes first).
     pub fn new(
         m: f64,
         inertia: &Matrix3<f64>,
@@ -77,29 +79,40 @@ impl DampingMatrices {
         kr: &Matrix3<f64>,
         zeta: f64,
         dt: f64,
-    ) -> Self {
+    ) -> Result<Self, String> {
         let (ct, cr) = critical_damping(m, inertia, kt, kr, zeta);
         let e = Matrix3::identity();
         let inv_i = inertia.try_inverse().unwrap_or_else(Matrix3::zeros);
-        let trans = |h: f64| {
+        let finite = |x: Matrix3<f64>, what: &str| {
+            if x.iter().all(|v| v.is_finite()) {
+                Ok(x)
+            } else {
+                Err(format!("{what} has no finite inverse (mass {m:e} kg)"))
+            }
+        };
+        let trans = |h: f64| -> Result<_, String> {
             let lhs = (e * m + ct * (h / 2.0))
                 .try_inverse()
-                .expect("M + hC/2 is positive definite");
-            (
+                .ok_or_else(|| format!("M + hC/2 is singular (mass {m:e} kg)"))?;
+            let lhs = finite(lhs, "M + hC/2")?;
+            Ok((
                 to_rows(&(lhs * (e * m - ct * (h / 2.0)))),
                 to_rows(&(lhs * h)),
-            )
+            ))
         };
-        let rot = |h: f64| {
+        let rot = |h: f64| -> Result<_, String> {
             let g = cr * inv_i * (h / 2.0);
-            let lhs = (e + g).try_inverse().expect("E + hC/2·I⁻¹ is invertible");
-            (to_rows(&(lhs * (e - g))), to_rows(&(lhs * h)))
+            let lhs = (e + g)
+                .try_inverse()
+                .ok_or_else(|| "E + hC/2·I⁻¹ is singular".to_string())?;
+            let lhs = finite(lhs, "E + hC/2·I⁻¹")?;
+            Ok((to_rows(&(lhs * (e - g))), to_rows(&(lhs * h))))
         };
-        let (at, bt) = trans(dt);
-        let (ar, br) = rot(dt);
-        let (at_half, bt_half) = trans(dt / 2.0);
-        let (ar_half, br_half) = rot(dt / 2.0);
-        DampingMatrices {
+        let (at, bt) = trans(dt)?;
+        let (ar, br) = rot(dt)?;
+        let (at_half, bt_half) = trans(dt / 2.0)?;
+        let (ar_half, br_half) = rot(dt / 2.0)?;
+        Ok(DampingMatrices {
             at,
             bt,
             ar,
@@ -108,7 +121,7 @@ impl DampingMatrices {
             bt_half,
             ar_half,
             br_half,
-        }
+        })
     }
 }
 
@@ -134,11 +147,24 @@ mod tests {
         let (m, k, zeta, h) = (10.0, 1000.0, 0.2, 1e-3);
         let kt = Matrix3::identity() * k;
         let i = Matrix3::identity();
-        let d = DampingMatrices::new(m, &i, &kt, &kt, zeta, h);
+        let d = DampingMatrices::new(m, &i, &kt, &kt, zeta, h).unwrap();
         let c = 2.0 * zeta * (m * k).sqrt();
         let a = (1.0 - c * h / (2.0 * m)) / (1.0 + c * h / (2.0 * m));
         let b = h / m / (1.0 + c * h / (2.0 * m));
         assert!((d.at[0] - a).abs() < 1e-14);
         assert!((d.bt[4] - b).abs() < 1e-14);
+    }
+
+    #[test]
+    fn a_vanishing_mass_is_an_error_not_a_panic() {
+        // A block of subnormal density: mass and inertia (almost) zero, no contact stiffness.
+        for m in [0.0, 1e-320] {
+            let i = Matrix3::identity() * m;
+            let z = Matrix3::zeros();
+            assert!(
+                DampingMatrices::new(m, &i, &z, &z, 0.1, 1e-4).is_err(),
+                "m = {m}"
+            );
+        }
     }
 }

@@ -445,7 +445,7 @@ pub fn build_from_blocks(
         generated: None,
     };
     if let Some(dt) = mass_damping_dt {
-        built.set_time_step(scene.control.damping.mass, dt);
+        built.set_time_step(scene.control.damping.mass, dt)?;
     }
     Ok(built)
 }
@@ -469,23 +469,25 @@ impl Built {
             lps.cn = vec![0.0; n];
             lps.cs = vec![0.0; n];
         }
-        if self.model.mass_damping.is_empty() {
-            self.build_damping(0.0, dt);
+        // Undamped (ζ = 0) the matrices exist for every validated block; if one could not
+        // be built, the plan is left as it is.
+        if self.model.mass_damping.is_empty() && self.build_damping(0.0, dt).is_err() {
+            return;
         }
         self.plan = StepPlan::full();
     }
 
     /// Builds the mass-damping matrices for damping ratio `zeta` and step `dt` (no-op when
     /// `zeta` is 0).
-    pub fn set_time_step(&mut self, zeta: f64, dt: f64) {
+    pub fn set_time_step(&mut self, zeta: f64, dt: f64) -> Result<(), SceneError> {
         if zeta <= 0.0 {
             self.model.mass_damping.clear();
-            return;
+            return Ok(());
         }
-        self.build_damping(zeta, dt);
+        self.build_damping(zeta, dt)
     }
 
-    fn build_damping(&mut self, zeta: f64, dt: f64) {
+    fn build_damping(&mut self, zeta: f64, dt: f64) -> Result<(), SceneError> {
         let m = &self.model;
         let n_free = m.blocks.n_free;
         let mut kt = vec![Matrix3::<f64>::zeros(); n_free];
@@ -518,9 +520,16 @@ impl Built {
                     zeta,
                     dt,
                 )
+                .map_err(|e| {
+                    SceneError::invalid(
+                        format!("blocks[{}]", self.order[s]),
+                        format!("mass damping cannot be set up for this block: {e}"),
+                    )
+                })
             })
-            .collect();
+            .collect::<Result<Vec<_>, _>>()?;
         self.model.mass_damping = mats;
+        Ok(())
     }
 }
 

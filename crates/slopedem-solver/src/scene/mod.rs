@@ -544,7 +544,14 @@ impl Default for SlopeFixed {
 /// Parses and validates a scene document. The error names the JSON path of the first problem.
 pub fn parse_scene(json: &str) -> Result<Scene, SceneError> {
     let de = &mut serde_json::Deserializer::from_str(json);
-    let scene: Scene = serde_path_to_error::deserialize(de).map_err(SceneError::from_serde)?;
+    let scene: Scene =
+        serde_path_to_error::deserialize(&mut *de).map_err(SceneError::from_serde)?;
+    // Anything but whitespace after the document (`{…} xyz`) is malformed JSON.
+    de.end().map_err(|e| SceneError {
+        kind: SceneErrorKind::MalformedJson,
+        path: String::new(),
+        message: format!("trailing characters after the JSON document: {e}"),
+    })?;
     validate::validate(&scene)?;
     Ok(scene)
 }

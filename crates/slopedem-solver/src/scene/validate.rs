@@ -59,7 +59,14 @@ pub(super) fn validate(scene: &Scene) -> R {
         return Err(err("materials", "at least one material is needed"));
     }
     for (name, m) in &scene.materials {
-        positive(&format!("materials.{name}.density"), m.density)?;
+        let p = format!("materials.{name}.density");
+        positive(&p, m.density)?;
+        if !m.density.is_normal() {
+            return Err(err(
+                p,
+                format!("{:e} is subnormal: block masses would vanish and the solver's mass matrices become singular", m.density),
+            ));
+        }
     }
     if scene.joints.is_empty() {
         return Err(err("joints", "at least one joint is needed"));
@@ -196,7 +203,8 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
                 format!("unknown material \"{}\"", b.material),
             ));
         }
-        block_polyhedron(&path, b)?;
+        let solid = block_polyhedron(&path, b)?;
+        massive_enough(&path, &solid, scene.materials[&b.material].density)?;
         for (name, v) in [
             ("velocity", &b.velocity),
             ("angular_velocity", &b.angular_velocity),
@@ -212,6 +220,25 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
     }
     if blocks.iter().all(|b| b.fixed) {
         return Err(err("blocks", "every block is fixed: nothing would move"));
+    }
+    Ok(())
+}
+
+/// The block's mass and every principal moment of inertia must be normal positive numbers:
+/// a vanishing one makes the mass matrix M (and M + hC/2) singular.
+fn massive_enough(path: &str, solid: &ConvexPolyhedron, density: f64) -> R {
+    let props = solid.mass_properties();
+    let mass = density * props.volume;
+    let inertia = props.inertia * density;
+    let smallest = inertia.symmetric_eigenvalues().min();
+    if !mass.is_normal() || !smallest.is_normal() || smallest <= 0.0 {
+        return Err(err(
+            path,
+            format!(
+                "mass {mass:e} kg and smallest moment of inertia {smallest:e} kg·m² (density × size): \
+                 both must be normal positive numbers, or the block's mass matrix is singular"
+            ),
+        ));
     }
     Ok(())
 }
