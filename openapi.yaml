@@ -16,6 +16,13 @@ info:
     requires `Authorization: Bearer <token>`; `/healthz` and `/openapi.yaml` stay open.
 
     Query parameters are checked strictly: an unknown or repeated parameter is a 400 naming it.
+
+    Connection-level limits answer in the same shape on every route (the `default`
+    response): a request hyper cannot parse is 400 `malformed_request`, a URI over 8 KiB 414
+    `uri_too_long`, more than 100 headers or a head over 64 KiB 431 `headers_too_large`, and a
+    connection beyond `--max-connections` 503 `too_many_connections`. A request head must
+    arrive within `--header-read-timeout-secs` and a connection silent for
+    `--idle-timeout-secs` is closed.
   license:
     name: MIT OR Apache-2.0
 servers:
@@ -34,10 +41,16 @@ paths:
       operationId: submitJob
       summary: Submit a scene as a job
       description: |
-        The body is validated at once: malformed JSON is 400, a rejected scene 422 (with the
-        JSON path of the first problem), a body over `--max-body-mb` 413. An accepted scene is
-        stored exactly as received, with the SHA-256 of its canonical form and the solver
-        version, and queued (202).
+        The body is validated at once: malformed JSON (trailing data after the document
+        included) is 400, a rejected scene 422 (with the JSON path of the first problem), a
+        body over `--max-body-mb` 413, a `Content-Type` other than `application/json` 415 (no
+        Content-Type at all is accepted), a body that does not arrive within
+        `--body-timeout-secs` 408. At most `--max-concurrent-submits` bodies are read and
+        validated at once; a submission waits up to 10 s for a slot, then gets 503
+        `too_many_submissions` with `Retry-After`. Labels are at most 1024 bytes; block ids,
+        material and joint names at most 256 (422). An accepted scene is stored exactly as
+        received, with the SHA-256 of its canonical form and the solver version, and queued
+        (202).
 
         With an `Idempotency-Key`, a retry with the same key and the same body returns the same
         job (200, its current state) instead of a new one; the same key with another body is 409.
@@ -49,6 +62,10 @@ paths:
           application/json:
             schema:
               $ref: "#/components/schemas/Scene"
+            examples:
+              sliding_block:
+                summary: examples/sliding-block.json, a block sliding down a 30° plane
+                value: {"version": 1, "label": "block 1x1x1 on 30 deg plane, phi 20, c 0.0", "gravity": [4.904999999999999, 0.0, -8.495709211125344], "materials": {"rock": {"density": 2600.0}}, "joints": {"default": {"kn": 10000000000.0, "ks": 5000000000.0, "friction_deg": 20, "cohesion": 0.0, "tensile_strength": 0.0}}, "blocks": [{"id": "base", "material": "rock", "box": {"center": [0, 0, -0.5], "size": [40, 4, 1]}, "fixed": true}, {"id": "b1", "material": "rock", "box": {"center": [0, 0, 0.5], "size": [1, 1, 1]}}], "contacts": {"joint": "default", "tolerance": 1e-06}, "control": {"duration": 0.5, "max_steps": 5000000, "dt": null, "dt_factor": 0.1, "damping": {"mass": 0.0, "contact": 0.0}, "stop": {"mode": "none"}, "record_every": 10}}
       responses:
         "202":
           description: Queued.
@@ -59,6 +76,15 @@ paths:
           content:
             application/json:
               schema: { $ref: "#/components/schemas/Job" }
+          links:
+            GetJob: { operationId: getJob, parameters: { id: "$response.body#/id" } }
+            CancelJob: { operationId: cancelJob, parameters: { id: "$response.body#/id" } }
+            GetJobScene: { operationId: getJobScene, parameters: { id: "$response.body#/id" } }
+            GetJobEnergy: { operationId: getJobEnergy, parameters: { id: "$response.body#/id" } }
+            GetJobSlides: { operationId: getJobSlides, parameters: { id: "$response.body#/id" } }
+            GetJobBlocks: { operationId: getJobBlocks, parameters: { id: "$response.body#/id" } }
+            GetJobSummary: { operationId: getJobSummary, parameters: { id: "$response.body#/id" } }
+            GetJobResult: { operationId: getJobResult, parameters: { id: "$response.body#/id" } }
         "200":
           description: An idempotent retry; the job the key was first used for.
           headers:
@@ -68,12 +94,25 @@ paths:
           content:
             application/json:
               schema: { $ref: "#/components/schemas/Job" }
+          links:
+            GetJob: { operationId: getJob, parameters: { id: "$response.body#/id" } }
+            CancelJob: { operationId: cancelJob, parameters: { id: "$response.body#/id" } }
+            GetJobScene: { operationId: getJobScene, parameters: { id: "$response.body#/id" } }
+            GetJobEnergy: { operationId: getJobEnergy, parameters: { id: "$response.body#/id" } }
+            GetJobSlides: { operationId: getJobSlides, parameters: { id: "$response.body#/id" } }
+            GetJobBlocks: { operationId: getJobBlocks, parameters: { id: "$response.body#/id" } }
+            GetJobSummary: { operationId: getJobSummary, parameters: { id: "$response.body#/id" } }
+            GetJobResult: { operationId: getJobResult, parameters: { id: "$response.body#/id" } }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
+        "408": { $ref: "#/components/responses/BodyTimeout" }
         "409": { $ref: "#/components/responses/Conflict" }
         "413": { $ref: "#/components/responses/PayloadTooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
         "422": { $ref: "#/components/responses/InvalidScene" }
         "500": { $ref: "#/components/responses/InternalError" }
+        "503": { $ref: "#/components/responses/Busy" }
+        default: { $ref: "#/components/responses/ConnectionError" }
     get:
       tags: [jobs]
       operationId: listJobs
@@ -91,6 +130,7 @@ paths:
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /v1/jobs/{id}:
     get:
@@ -108,6 +148,7 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /v1/jobs/{id}/cancel:
     post:
@@ -135,6 +176,7 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /v1/jobs/{id}/scene:
     get:
@@ -152,6 +194,7 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /v1/jobs/{id}/energy:
     get:
@@ -197,6 +240,7 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /v1/jobs/{id}/slides:
     get:
@@ -224,6 +268,7 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /v1/jobs/{id}/blocks:
     get:
@@ -242,6 +287,7 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /v1/jobs/{id}/summary:
     get:
@@ -260,6 +306,7 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /v1/jobs/{id}/result:
     get:
@@ -279,6 +326,7 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /healthz:
     get:
@@ -293,6 +341,7 @@ paths:
             application/json:
               schema: { $ref: "#/components/schemas/Health" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
   /openapi.yaml:
     get:
@@ -302,10 +351,11 @@ paths:
       security: []
       responses:
         "200":
-          description: OpenAPI 3.1 description of the API.
+          description: OpenAPI 3.1 description of the API (this document).
           content:
             application/yaml:
-              schema: { type: string }
+              schema: { type: object, required: [openapi, paths] }
+        default: { $ref: "#/components/responses/ConnectionError" }
 
 components:
   securitySchemes:
@@ -331,8 +381,10 @@ components:
       name: status
       in: query
       required: false
-      description: Only jobs in these states, comma-separated (e.g. `queued,running`).
-      schema: { type: string }
+      description: Only jobs in these states, comma-separated without spaces (e.g. `queued,running`).
+      schema:
+        type: string
+        pattern: "^(queued|running|done|failed|cancelled)(,(queued|running|done|failed|cancelled))*$"
     ListLimit:
       name: limit
       in: query
@@ -343,20 +395,20 @@ components:
       name: cursor
       in: query
       required: false
-      description: "`next_cursor` of the previous page (opaque)."
-      schema: { type: string }
+      description: "`next_cursor` of the previous page (opaque; only cursors this server gave out are accepted)."
+      schema: { type: string, pattern: "^j1\\.0*[1-9a-f][0-9a-f]{0,14}$" }
     FromStep:
       name: from_step
       in: query
       required: false
       description: First step, inclusive.
-      schema: { type: integer, minimum: 0, default: 0 }
+      schema: { type: integer, minimum: 0, maximum: 9223372036854775807, default: 0 }
     ToStep:
       name: to_step
       in: query
       required: false
-      description: Last step, inclusive (not before `from_step`).
-      schema: { type: integer, minimum: 0 }
+      description: Last step, inclusive; before `from_step` the page is empty.
+      schema: { type: integer, minimum: 0, maximum: 9223372036854775807 }
     EnergyLimit:
       name: limit
       in: query
@@ -368,7 +420,7 @@ components:
       in: query
       required: false
       description: Strength-reduction trial (0 for a dynamic run).
-      schema: { type: integer, minimum: 0, default: 0 }
+      schema: { type: integer, minimum: 0, maximum: 1000000, default: 0 }
     Format:
       name: format
       in: query
@@ -380,7 +432,7 @@ components:
       in: query
       required: false
       description: The step (default the last stored one).
-      schema: { type: integer, minimum: 0 }
+      schema: { type: integer, minimum: 0, maximum: 9223372036854775807 }
 
   responses:
     BadRequest:
@@ -427,6 +479,32 @@ components:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
           example: { error: { code: invalid_scene, message: "friction angle must be in [0, 90) degrees, got 95", path: joints.default.friction_deg } }
+    BodyTimeout:
+      description: The body did not arrive within `--body-timeout-secs` (`body_timeout`).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    UnsupportedMediaType:
+      description: The body's Content-Type is not `application/json` (`unsupported_media_type`, path `Content-Type`).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    Busy:
+      description: All `--max-concurrent-submits` slots stayed busy for 10 s (`too_many_submissions`); retry after `Retry-After` seconds.
+      headers:
+        Retry-After:
+          schema: { type: integer }
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    ConnectionError:
+      description: |
+        A connection-level rejection, on any route: 400 `malformed_request` (not parseable as
+        HTTP/1.1), 414 `uri_too_long` (over 8 KiB), 431 `headers_too_large` (over 100 headers
+        or a 64 KiB head), 503 `too_many_connections` (over `--max-connections`).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
     InternalError:
       description: The database or the server failed; details are in the server log.
       content:
@@ -462,6 +540,13 @@ components:
                 - unauthorized
                 - storage_error
                 - internal
+                - unsupported_media_type
+                - body_timeout
+                - too_many_submissions
+                - uri_too_long
+                - malformed_request
+                - headers_too_large
+                - too_many_connections
             message: { type: string, description: What is wrong, in words. }
             path:
               type: [string, "null"]
@@ -554,6 +639,13 @@ components:
 
     Vec3:
       type: array
+      items: { type: number }
+      minItems: 3
+      maxItems: 3
+
+    NullableVec3:
+      description: A Vec3, or null for the default.
+      type: [array, "null"]
       items: { type: number }
       minItems: 3
       maxItems: 3
@@ -704,10 +796,14 @@ components:
         toppling: { type: array, items: { type: object }, description: "Goodman–Bray toppling test per face orientation and plane: into_face_deg, dips_into_face, goodman_bray, steep_enough, possible." }
         possible:
           type: object
+          description: The joint orientations (by source label) for which each mode is kinematically possible.
           properties:
-            planar: { type: array }
-            wedge: { type: array }
-            toppling: { type: array }
+            planar: { type: array, items: { type: string } }
+            wedge:
+              type: array
+              description: Pairs of planes forming a possible wedge.
+              items: { type: array, items: { type: string }, minItems: 2, maxItems: 2 }
+            toppling: { type: array, items: { type: string } }
         blocks:
           type: array
           description: Removable bodies, lowest factor first (at most 100).
@@ -716,7 +812,7 @@ components:
             required: [blocks, mode, factor]
             properties:
               blocks: { type: array, items: { type: string } }
-              mode: { enum: [planar, wedge, falling] }
+              mode: { type: string, enum: [planar, wedge, falling] }
               factor: { type: number }
               friction_only_factor: { type: [number, "null"] }
               surfaces: { type: array, items: { type: object } }
@@ -754,6 +850,12 @@ components:
         boundaries are fixed; slivers below `min_block_volume` or above `max_aspect_ratio` are
         merged into a neighbour or dropped, with a warning. `diagnostics.generated` reports the
         counts, volume range, worst aspect ratio, smallest edge and realised persistence.
+
+        At submit only the types, the required fields and the joint and material names are
+        checked; the ranges given in the descriptions (dips in [0, 90], spacing > 0,
+        persistence in [0, 1], a domain with max > min, a surface with increasing x) are
+        checked when the job sets up, and a violation ends the job `failed` with the field
+        named.
       type: object
       additionalProperties: false
       required: [domain, surface, material, intact]
@@ -767,8 +869,7 @@ components:
             max: { $ref: "#/components/schemas/Vec3" }
         surface:
           type: array
-          description: Ground profile (x, z) with increasing x, extruded along y; m.
-          minItems: 2
+          description: Ground profile (x, z) with increasing x (at least 2 points), extruded along y; m.
           items: { type: array, items: { type: number }, minItems: 2, maxItems: 2 }
         material: { type: string }
         joint_sets:
@@ -778,11 +879,11 @@ components:
             additionalProperties: false
             required: [dip_deg, dip_direction_deg, spacing, joint]
             properties:
-              dip_deg: { type: number, minimum: 0, maximum: 90 }
+              dip_deg: { type: number, description: "Degrees, 0 to 90." }
               dip_direction_deg: { type: number, description: "Degrees clockwise from north (+y)." }
-              spacing: { type: number, exclusiveMinimum: 0, description: m }
+              spacing: { type: number, description: "m, > 0." }
               origin: { $ref: "#/components/schemas/Vec3" }
-              persistence: { type: number, minimum: 0, maximum: 1, default: 1 }
+              persistence: { type: number, default: 1, description: "0 to 1." }
               joint: { type: string }
         planes:
           type: array
@@ -791,7 +892,7 @@ components:
             additionalProperties: false
             required: [dip_deg, dip_direction_deg, through, joint]
             properties:
-              dip_deg: { type: number, minimum: 0, maximum: 90 }
+              dip_deg: { type: number, description: "Degrees, 0 to 90." }
               dip_direction_deg: { type: number }
               through: { $ref: "#/components/schemas/Vec3" }
               joint: { type: string }
@@ -803,11 +904,11 @@ components:
             back: { type: boolean, description: "Fix blocks touching the x end under the highest ground." }
             sides: { type: boolean, description: "Fix blocks touching y = min and y = max." }
         intact: { type: string, description: Joint of the construction cuts and non-persistent faces. }
-        seed: { type: integer, minimum: 0, description: Seed of the persistence draws. }
-        min_block_volume: { type: number, exclusiveMinimum: 0, description: "Sliver threshold, m³ (default 1e-3 × (smallest spacing)³)." }
-        max_aspect_ratio: { type: number, minimum: 1, description: "Sliver threshold (default 100)." }
-        max_blocks: { type: integer, minimum: 1, description: "Reject a scene that would cut into more blocks (default 1,000,000)." }
-        x_azimuth_deg: { type: number, description: "Azimuth of the profile's x axis (default 90: x east)." }
+        seed: { type: integer, minimum: 0, maximum: 18446744073709551615, description: Seed of the persistence draws. }
+        min_block_volume: { type: [number, "null"], description: "Sliver threshold, m³, > 0 (default 1e-3 × (smallest spacing)³)." }
+        max_aspect_ratio: { type: [number, "null"], description: "Sliver threshold, ≥ 1 (default 100)." }
+        max_blocks: { type: [integer, "null"], minimum: 0, maximum: 18446744073709551615, description: "Reject a scene that would cut into more blocks (default 1,000,000)." }
+        x_azimuth_deg: { type: [number, "null"], description: "Azimuth of the profile's x axis (default 90: x east)." }
 
     ResultDoc:
       description: The result document (contract section 2).
@@ -825,65 +926,180 @@ components:
 
     Scene:
       description: |
-        The scene document, version 1 (contract section 1). The server validates it fully;
-        this schema gives its outline. Unknown fields are rejected.
+        The scene document, version 1 (contract section 1). Every constraint written here is
+        enforced at submit (a violation is 400 for a wrong JSON type, 422 otherwise), and
+        unknown fields are rejected. The server checks more than a schema can say, also at
+        submit (422 naming the field): exactly one of `blocks` and `slope` is given, and each
+        block gives exactly one of `box` and `polyhedron`; names used by blocks, contacts and the slope exist in
+        `materials` and `joints`; block ids are unique and at most 256 bytes (the label 1024
+        bytes); a joint gives exactly one stiffness form (`kn`+`ks`, `wave`, `rock` or
+        `infill`); a box's rotation axis is not zero; a polyhedron is closed, convex, wound
+        outward and of positive volume; a density and every block's mass and principal
+        inertia are normal (not subnormal) floating-point numbers; not every block is fixed;
+        `control.fos.max` > `control.fos.min`; `stop.tolerance` (mode `nonsliding_energy`) or
+        `stop.epsilon` (mode `relative_change`) is > 0; `lp_refine` is 0 with `corner_midpoint`.
       type: object
+      additionalProperties: false
       required: [version, gravity, materials, joints, control]
       properties:
         version: { const: 1 }
-        label: { type: string }
+        label: { type: string, maxLength: 1024 }
         gravity: { $ref: "#/components/schemas/Vec3", description: "m/s²." }
         materials:
           type: object
+          minProperties: 1
+          propertyNames: { maxLength: 256 }
           additionalProperties:
             type: object
+            additionalProperties: false
             required: [density]
             properties:
-              density: { type: number, exclusiveMinimum: 0 }
+              density: { type: number, exclusiveMinimum: 0, description: "kg/m³" }
         joints:
           type: object
-          additionalProperties:
-            type: object
-            required: [friction_deg]
-            properties:
-              friction_deg: { type: number, minimum: 0, exclusiveMaximum: 90 }
-              cohesion: { type: number, minimum: 0 }
-              tensile_strength: { type: number, minimum: 0 }
-              kn: { type: number }
-              ks: { type: number }
-              wave: { type: object }
-              rock: { type: object }
-              infill: { type: object }
+          minProperties: 1
+          propertyNames: { maxLength: 256 }
+          additionalProperties: { $ref: "#/components/schemas/Joint" }
         blocks:
-          type: array
-          items:
-            type: object
-            required: [id, material]
-            properties:
-              id: { type: string }
-              material: { type: string }
-              fixed: { type: boolean }
-              box: { type: object }
-              polyhedron: { type: object }
-              velocity: { $ref: "#/components/schemas/Vec3" }
-              angular_velocity: { $ref: "#/components/schemas/Vec3" }
-        slope: { $ref: "#/components/schemas/Slope" }
-        contacts: { type: object }
+          type: [array, "null"]
+          minItems: 1
+          items: { $ref: "#/components/schemas/BlockSpec" }
+        slope:
+          description: The slope form; null or absent when `blocks` is given.
+          anyOf:
+            - { $ref: "#/components/schemas/Slope" }
+            - { type: "null" }
+        contacts:
+          type: object
+          additionalProperties: false
+          properties:
+            joint: { type: string, description: "Default joint (default `default`)." }
+            tolerance: { type: number, minimum: 0, description: "Coplanarity tolerance, m (default 1e-6)." }
+            max_gap: { type: number, minimum: 0, description: "m (default 0)." }
+            pairs:
+              type: array
+              items:
+                type: object
+                additionalProperties: false
+                required: [a, b, joint]
+                properties:
+                  a: { type: string }
+                  b: { type: string }
+                  joint: { type: string }
+            lp_rule: { type: string, enum: [triangle_centroid, corner_midpoint] }
+            lp_refine: { type: integer, minimum: 0, maximum: 5 }
         control:
           type: object
+          additionalProperties: false
           required: [duration]
           properties:
-            duration: { type: number, exclusiveMinimum: 0 }
-            max_steps: { type: integer, minimum: 1 }
-            dt: { type: [number, "null"] }
-            dt_factor: { type: number }
-            damping: { type: object }
-            stop: { type: object }
-            record_every: { type: integer, minimum: 1 }
+            duration: { type: number, exclusiveMinimum: 0, description: "Simulated seconds." }
+            max_steps: { type: integer, minimum: 1, maximum: 18446744073709551615 }
+            dt: { type: [number, "null"], exclusiveMinimum: 0, description: "Fixed step, s; null: automatic." }
+            dt_factor: { type: number, exclusiveMinimum: 0, maximum: 0.3 }
+            damping:
+              type: object
+              additionalProperties: false
+              properties:
+                mass: { type: number, minimum: 0, maximum: 10 }
+                contact: { type: number, minimum: 0, maximum: 1 }
+            stop:
+              type: object
+              additionalProperties: false
+              properties:
+                mode: { type: string, enum: [none, nonsliding_energy, relative_change] }
+                tolerance: { type: number }
+                epsilon: { type: number }
+                min_steps: { type: integer, minimum: 0, maximum: 18446744073709551615 }
+            record_every: { type: integer, minimum: 1, maximum: 18446744073709551615 }
             rotation: { type: boolean }
-            analysis: { enum: [dynamic, fos] }
-            fos: { type: object }
+            analysis: { type: string, enum: [dynamic, fos] }
+            fos:
+              type: [object, "null"]
+              additionalProperties: false
+              properties:
+                tolerance: { type: number, exclusiveMinimum: 0 }
+                min: { type: number, exclusiveMinimum: 0 }
+                max: { type: number, exclusiveMinimum: 0 }
+                max_trials: { type: integer, minimum: 2, maximum: 4294967295 }
+                failure_displacement: { type: number, exclusiveMinimum: 0 }
             max_wall_seconds:
-              type: number
+              type: [number, "null"]
               exclusiveMinimum: 0
               description: Wall-time limit for this job, s; the smaller of this and `--max-job-seconds` applies.
+
+    Joint:
+      type: object
+      additionalProperties: false
+      required: [friction_deg]
+      properties:
+        friction_deg: { type: number, minimum: 0, exclusiveMaximum: 90 }
+        cohesion: { type: number, minimum: 0, description: "Pa (default 0)." }
+        tensile_strength: { type: number, minimum: 0, description: "Pa (default 0)." }
+        kn: { type: [number, "null"], exclusiveMinimum: 0, description: "N/m³, with ks." }
+        ks: { type: [number, "null"], minimum: 0, description: "N/m³, with kn." }
+        wave:
+          type: [object, "null"]
+          additionalProperties: false
+          required: [vp, vs, block_size]
+          properties:
+            vp: { type: number, exclusiveMinimum: 0 }
+            vs: { type: number, minimum: 0 }
+            block_size: { type: number, exclusiveMinimum: 0 }
+        rock:
+          type: [object, "null"]
+          additionalProperties: false
+          required: [young, block_size, joint_kn, ks_ratio]
+          properties:
+            young: { type: number, exclusiveMinimum: 0 }
+            block_size: { type: number, exclusiveMinimum: 0 }
+            joint_kn: { type: number, exclusiveMinimum: 0 }
+            ks_ratio: { type: number, minimum: 0 }
+        infill:
+          type: [object, "null"]
+          additionalProperties: false
+          required: [young, infill_young, infill_thickness, block_size, ks_ratio]
+          properties:
+            young: { type: number, exclusiveMinimum: 0 }
+            infill_young: { type: number, exclusiveMinimum: 0 }
+            infill_thickness: { type: number, exclusiveMinimum: 0 }
+            block_size: { type: number, exclusiveMinimum: 0 }
+            ks_ratio: { type: number, minimum: 0 }
+
+    BlockSpec:
+      type: object
+      additionalProperties: false
+      required: [id, material]
+      properties:
+        id: { type: string, minLength: 1, maxLength: 256 }
+        material: { type: string }
+        fixed: { type: boolean }
+        box:
+          type: [object, "null"]
+          additionalProperties: false
+          required: [center, size]
+          properties:
+            center: { $ref: "#/components/schemas/Vec3" }
+            size:
+              type: array
+              items: { type: number, exclusiveMinimum: 0 }
+              minItems: 3
+              maxItems: 3
+            rotation:
+              type: [object, "null"]
+              additionalProperties: false
+              required: [axis, angle_deg]
+              properties:
+                axis: { $ref: "#/components/schemas/Vec3" }
+                angle_deg: { type: number }
+        polyhedron:
+          type: [object, "null"]
+          additionalProperties: false
+          required: [vertices, faces]
+          properties:
+            vertices: { type: array, items: { $ref: "#/components/schemas/Vec3" } }
+            faces:
+              type: array
+              items: { type: array, items: { type: integer, minimum: 0 } }
+        velocity: { $ref: "#/components/schemas/NullableVec3" }
+        angular_velocity: { $ref: "#/components/schemas/NullableVec3" }

@@ -161,6 +161,7 @@ pub async fn bench_energy_store(
             body_hash: String::new(),
             idempotency_key: None,
             solver_version: slopedem_solver::SOLVER_VERSION.into(),
+            block_ids: None,
         })
         .await?;
     let Some(job) = store.claim_next().await? else {

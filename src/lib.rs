@@ -9,6 +9,7 @@
 
 pub mod bench_http;
 pub mod http;
+pub mod net;
 mod server;
 pub mod store;
 pub mod worker;

@@ -39,6 +39,24 @@ pub struct ServeArgs {
     /// When set, every /v1 route requires `Authorization: Bearer <token>` (/healthz stays open).
     #[arg(long, env = "SLOPEDEM_API_TOKEN", hide_env_values = true)]
     pub api_token: Option<String>,
+    /// Seconds to receive a request's complete head (request line and headers), counted from
+    /// when the connection is ready for a request; the connection is closed after it.
+    #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
+    pub header_read_timeout_secs: f64,
+    /// Seconds to receive a whole request body; later is 408 `body_timeout`.
+    #[arg(long, default_value_t = 30.0, value_parser = positive_seconds)]
+    pub body_timeout_secs: f64,
+    /// Seconds a connection may stay without a byte in or out (and no request being handled)
+    /// before it is closed.
+    #[arg(long, default_value_t = 60.0, value_parser = positive_seconds)]
+    pub idle_timeout_secs: f64,
+    /// Open connections at most; one more is answered 503 `too_many_connections` and closed.
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub max_connections: u32,
+    /// `POST /v1/jobs` requests whose body is read and validated at once; more wait up to
+    /// 10 s for a slot, then get 503 `too_many_submissions`.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub max_concurrent_submits: u32,
 }
 
 fn positive_seconds(s: &str) -> Result<f64, String> {
@@ -69,6 +87,18 @@ pub struct ServiceConfig {
     pub flush_interval: Duration,
     /// How often idle workers look for queued jobs when not woken.
     pub poll_interval: Duration,
+    /// Time to receive a request's head (`--header-read-timeout-secs`).
+    pub header_read_timeout: Duration,
+    /// Time to receive a request body (`--body-timeout-secs`).
+    pub body_timeout: Duration,
+    /// Longest silence on a connection (`--idle-timeout-secs`).
+    pub idle_timeout: Duration,
+    /// Open connections at most (`--max-connections`).
+    pub max_connections: usize,
+    /// Submissions received and validated at once (`--max-concurrent-submits`).
+    pub max_concurrent_submits: usize,
+    /// How long a submission waits for one of those slots before 503 (10 s).
+    pub submit_queue_wait: Duration,
 }
 
 impl ServiceConfig {
@@ -84,6 +114,12 @@ impl ServiceConfig {
             api_token: None,
             flush_interval: Duration::from_millis(200),
             poll_interval: Duration::from_millis(250),
+            header_read_timeout: Duration::from_secs(10),
+            body_timeout: Duration::from_secs(30),
+            idle_timeout: Duration::from_secs(60),
+            max_connections: 512,
+            max_concurrent_submits: 2,
+            submit_queue_wait: Duration::from_secs(10),
         }
     }
 }
@@ -97,6 +133,11 @@ impl From<ServeArgs> for ServiceConfig {
             max_job_seconds: a.max_job_seconds,
             max_body_bytes: (a.max_body_mb as usize) << 20,
             api_token: a.api_token.filter(|t| !t.is_empty()),
+            header_read_timeout: Duration::from_secs_f64(a.header_read_timeout_secs),
+            body_timeout: Duration::from_secs_f64(a.body_timeout_secs),
+            idle_timeout: Duration::from_secs_f64(a.idle_timeout_secs),
+            max_connections: a.max_connections as usize,
+            max_concurrent_submits: a.max_concurrent_submits as usize,
             ..ServiceConfig::new(a.db)
         }
     }
@@ -176,16 +217,18 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
         queue: queue.clone(),
         api_token: config.api_token.as_deref().map(Arc::from),
         max_body_bytes: config.max_body_bytes,
+        body_timeout: config.body_timeout,
+        submits: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_submits)),
+        max_concurrent_submits: config.max_concurrent_submits,
+        submit_queue_wait: config.submit_queue_wait,
     };
     let app = crate::http::router(state);
-    let mut server_stop = stop_rx.clone();
-    let server = tokio::spawn(async move {
-        axum::serve(listener, app)
-            .with_graceful_shutdown(async move {
-                let _ = server_stop.wait_for(|s| *s).await;
-            })
-            .await
-    });
+    let limits = crate::net::ConnLimits {
+        header_read_timeout: config.header_read_timeout,
+        idle_timeout: config.idle_timeout,
+        max_connections: config.max_connections,
+    };
+    let server = tokio::spawn(crate::net::serve(listener, app, limits, stop_rx.clone()));
     let workers = worker::Workers::spawn(
         store.clone(),
         worker::WorkerConfig {

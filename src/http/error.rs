@@ -114,6 +114,32 @@ pub enum ApiError {
     /// A bearer token is required and was missing or wrong.
     #[error("missing or wrong bearer token: send Authorization: Bearer <token>")]
     Unauthorized,
+    /// The body is declared as something other than JSON.
+    #[error("Content-Type {given:?} is not accepted; send application/json (or no Content-Type)")]
+    UnsupportedMediaType {
+        /// The Content-Type as given.
+        given: String,
+    },
+    /// The body did not arrive within `--body-timeout-secs`.
+    #[error("the request body did not arrive within {seconds} s (--body-timeout-secs)")]
+    BodyTimeout {
+        /// The limit, s.
+        seconds: f64,
+    },
+    /// The request URI is longer than [`crate::http::MAX_URI_BYTES`].
+    #[error("the request URI is {len} bytes; at most {limit} are accepted")]
+    UriTooLong {
+        /// Its length.
+        len: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// Too many submissions are being received or validated at once.
+    #[error("{limit} submissions are already being received or validated (--max-concurrent-submits); retry in a moment")]
+    TooManySubmissions {
+        /// The limit.
+        limit: usize,
+    },
     /// The store failed.
     #[error("storage error: {0}")]
     Store(#[from] StoreError),
@@ -151,6 +177,10 @@ impl ApiError {
             | ApiError::NotReady { .. }
             | ApiError::StepNotReached { .. } => StatusCode::CONFLICT,
             ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
+            ApiError::UnsupportedMediaType { .. } => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ApiError::BodyTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
+            ApiError::UriTooLong { .. } => StatusCode::URI_TOO_LONG,
+            ApiError::TooManySubmissions { .. } => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Store(_) | ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -171,6 +201,10 @@ impl ApiError {
             ApiError::NotReady { .. } => "result_not_ready",
             ApiError::StepNotReached { .. } => "step_not_reached",
             ApiError::Unauthorized => "unauthorized",
+            ApiError::UnsupportedMediaType { .. } => "unsupported_media_type",
+            ApiError::BodyTimeout { .. } => "body_timeout",
+            ApiError::UriTooLong { .. } => "uri_too_long",
+            ApiError::TooManySubmissions { .. } => "too_many_submissions",
             ApiError::Store(_) => "storage_error",
             ApiError::Internal(_) => "internal",
         }
@@ -182,7 +216,8 @@ impl ApiError {
             ApiError::MalformedJson { path, .. } | ApiError::InvalidScene { path, .. } => {
                 Some(path)
             }
-            ApiError::PayloadTooLarge { .. } => Some(""),
+            ApiError::PayloadTooLarge { .. } | ApiError::BodyTimeout { .. } => Some(""),
+            ApiError::UnsupportedMediaType { .. } => Some("Content-Type"),
             ApiError::JobNotFound { .. }
             | ApiError::JobFinished { .. }
             | ApiError::NotReady { .. } => Some("id"),
@@ -193,6 +228,8 @@ impl ApiError {
             ApiError::RouteNotFound { .. }
             | ApiError::MethodNotAllowed { .. }
             | ApiError::Unauthorized
+            | ApiError::UriTooLong { .. }
+            | ApiError::TooManySubmissions { .. }
             | ApiError::Store(_)
             | ApiError::Internal(_) => None,
         }
@@ -265,6 +302,20 @@ impl IntoResponse for ApiError {
             response
                 .headers_mut()
                 .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+        }
+        if status == StatusCode::SERVICE_UNAVAILABLE {
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+        }
+        if matches!(
+            status,
+            StatusCode::REQUEST_TIMEOUT | StatusCode::URI_TOO_LONG
+        ) {
+            // The rest of the request may still be on its way: do not read it.
+            response
+                .headers_mut()
+                .insert(header::CONNECTION, HeaderValue::from_static("close"));
         }
         response
     }

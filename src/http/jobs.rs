@@ -6,8 +6,7 @@ use super::views::{JobList, JobView};
 use super::{AppState, Routes};
 use crate::store::{CancelOutcome, JobCursor, JobFilter, JobStatus, NewJob, Submitted};
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
-use axum::extract::State;
+use axum::extract::{FromRequest as _, Request, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -30,15 +29,39 @@ const LIST_DEFAULT: u32 = 50;
 const LIST_MAX: u32 = 1000;
 
 /// `POST /v1/jobs`: validates the scene and queues it (202), or answers a retry (200).
-async fn submit(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
-) -> Result<Response, ApiError> {
-    let body = body.map_err(|r| ApiError::from_body_rejection(r, state.max_body_bytes))?;
+///
+/// The body is read only once a submission slot is free (the socket holds it meanwhile), and
+/// must arrive within `--body-timeout-secs`.
+async fn submit(State(state): State<AppState>, request: Request) -> Result<Response, ApiError> {
+    let headers = request.headers().clone();
+    json_content_type(&headers)?;
     let key = idempotency_key(&headers)?;
+    let _slot = match tokio::time::timeout(
+        state.submit_queue_wait,
+        state.submits.clone().acquire_owned(),
+    )
+    .await
+    {
+        Ok(Ok(permit)) => permit,
+        Ok(Err(_)) | Err(_) => {
+            return Err(ApiError::TooManySubmissions {
+                limit: state.max_concurrent_submits,
+            })
+        }
+    };
+    let body = match tokio::time::timeout(state.body_timeout, Bytes::from_request(request, &state))
+        .await
+    {
+        Ok(Ok(body)) => body,
+        Ok(Err(r)) => return Err(ApiError::from_body_rejection(r, state.max_body_bytes)),
+        Err(_) => {
+            return Err(ApiError::BodyTimeout {
+                seconds: state.body_timeout.as_secs_f64(),
+            })
+        }
+    };
     // Parsing and validating a large scene is CPU work: keep it off the async threads.
-    let (text, scene, body_hash) = tokio::task::spawn_blocking(move || {
+    let (text, label, body_hash, scene_hash, block_ids) = tokio::task::spawn_blocking(move || {
         let text = match String::from_utf8(body.to_vec()) {
             Ok(t) => t,
             Err(e) => {
@@ -49,17 +72,25 @@ async fn submit(
             }
         };
         let scene = slopedem_solver::scene::parse_scene(&text)?;
+        check_name_lengths(&scene)?;
         let body_hash = sha256_hex(text.as_bytes());
-        Ok((text, scene, body_hash))
+        let scene_hash = scene.canonical_hash();
+        let block_ids = scene.blocks.as_ref().map(|blocks| {
+            serde_json::to_string(&blocks.iter().map(|b| b.id.as_str()).collect::<Vec<_>>())
+                .unwrap_or_default()
+        });
+        // The parsed scene is dropped here too: freeing a large one is not async work either.
+        Ok((text, scene.label, body_hash, scene_hash, block_ids))
     })
     .await
     .map_err(|e| ApiError::Internal(format!("validating the scene failed: {e}")))??;
     let job = NewJob {
         id: Uuid::now_v7(),
-        label: scene.label.clone(),
+        label,
         scene: text,
-        scene_hash: scene.canonical_hash(),
+        scene_hash,
         body_hash,
+        block_ids,
         idempotency_key: key.clone(),
         solver_version: slopedem_solver::SOLVER_VERSION.to_string(),
     };
@@ -83,6 +114,66 @@ fn job_response(status: StatusCode, job: JobView) -> Response {
         response.headers_mut().insert(header::LOCATION, location);
     }
     response
+}
+
+/// Longest scene `label` accepted, bytes (it is listed with every job).
+pub const MAX_LABEL_BYTES: usize = 1024;
+/// Longest block id, material name or joint name accepted, bytes.
+pub const MAX_ID_BYTES: usize = 256;
+
+/// Rejects (422) a label or a name longer than the limits above.
+fn check_name_lengths(scene: &slopedem_solver::scene::Scene) -> Result<(), ApiError> {
+    let too_long = |path: String, what: &str, len: usize, limit: usize| ApiError::InvalidScene {
+        path,
+        message: format!("{what} is {len} bytes long; at most {limit} are accepted"),
+    };
+    if scene.label.len() > MAX_LABEL_BYTES {
+        return Err(too_long(
+            "label".into(),
+            "the label",
+            scene.label.len(),
+            MAX_LABEL_BYTES,
+        ));
+    }
+    for (map, names) in [
+        ("materials", scene.materials.keys().collect::<Vec<_>>()),
+        ("joints", scene.joints.keys().collect()),
+    ] {
+        if let Some(name) = names.into_iter().find(|n| n.len() > MAX_ID_BYTES) {
+            let shown: String = name.chars().take(32).collect();
+            return Err(too_long(
+                format!("{map}.{shown}…"),
+                "the name",
+                name.len(),
+                MAX_ID_BYTES,
+            ));
+        }
+    }
+    for (i, b) in scene.blocks.iter().flatten().enumerate() {
+        if b.id.len() > MAX_ID_BYTES {
+            return Err(too_long(
+                format!("blocks[{i}].id"),
+                "the block id",
+                b.id.len(),
+                MAX_ID_BYTES,
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Accepts `application/json` (any parameters, any case) or no Content-Type at all.
+fn json_content_type(headers: &HeaderMap) -> Result<(), ApiError> {
+    let Some(value) = headers.get(header::CONTENT_TYPE) else {
+        return Ok(());
+    };
+    let given = String::from_utf8_lossy(value.as_bytes()).into_owned();
+    let media = given.split(';').next().unwrap_or("").trim();
+    if media.eq_ignore_ascii_case("application/json") {
+        Ok(())
+    } else {
+        Err(ApiError::UnsupportedMediaType { given })
+    }
 }
 
 fn idempotency_key(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
@@ -148,7 +239,8 @@ async fn list(
     params.allow_only(&["status", "limit", "cursor"])?;
     let mut statuses = Vec::new();
     if let Some(raw) = params.get("status") {
-        for part in raw.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        // Exactly as openapi.yaml's pattern says: names separated by commas, nothing else.
+        for part in raw.split(',') {
             let st = JobStatus::parse(part).ok_or_else(|| {
                 ApiError::param(
                     "status",
@@ -179,9 +271,13 @@ fn encode_cursor(c: JobCursor) -> String {
     format!("j1.{:x}", c.0)
 }
 
+/// Accepts exactly openapi.yaml's pattern `^j1\.0*[1-9a-f][0-9a-f]{0,14}$`.
 fn decode_cursor(raw: &str) -> Result<JobCursor, ApiError> {
     raw.strip_prefix("j1.")
-        .and_then(|hex| i64::from_str_radix(hex, 16).ok())
+        .filter(|hex| hex.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')))
+        .map(|hex| hex.trim_start_matches('0'))
+        .filter(|digits| (1..=15).contains(&digits.len()))
+        .and_then(|digits| i64::from_str_radix(digits, 16).ok())
         .filter(|v| *v > 0)
         .map(JobCursor)
         .ok_or_else(|| {
@@ -217,7 +313,20 @@ mod tests {
     fn cursor_round_trips_and_rejects_junk() {
         let c = JobCursor(12345);
         assert_eq!(decode_cursor(&encode_cursor(c)).ok(), Some(c));
-        for junk in ["", "12", "j1.", "j1.zz", "j1.-5", "j1.0"] {
+        assert_eq!(decode_cursor("j1.00ff").ok(), Some(JobCursor(255)));
+        for junk in [
+            "",
+            "12",
+            "j1.",
+            "j1.zz",
+            "j1.-5",
+            "j1.0",
+            "j1.+5",
+            "j1.A",
+            " j1.5",
+            "j1.5 ",
+            "j1.1000000000000000",
+        ] {
             assert!(decode_cursor(junk).is_err(), "{junk}");
         }
     }

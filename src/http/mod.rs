@@ -1,5 +1,6 @@
 //! The HTTP API (axum): one router per resource, one error type ([`ApiError`]), bearer-token
-//! check on every /v1 route, body limit, panics caught into the error shape.
+//! check on every /v1 path (before routing, so unknown /v1 routes and wrong methods ask for
+//! the token first), URI length and body limits, panics caught into the error shape.
 //!
 //! Routes are added through [`Routes`], which records every (method, path) it serves, so
 //! [`route_table`] is exactly what the router answers (the OpenAPI test checks it against
@@ -24,7 +25,11 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::MethodRouter;
 use axum::Router;
 use std::sync::Arc;
-use tokio::sync::Notify;
+use std::time::Duration;
+use tokio::sync::{Notify, Semaphore};
+
+/// Longest request URI (path and query) accepted, bytes; longer is 414.
+pub const MAX_URI_BYTES: usize = 8 * 1024;
 
 /// What every handler can reach.
 #[derive(Clone)]
@@ -37,6 +42,14 @@ pub struct AppState {
     pub api_token: Option<Arc<str>>,
     /// Largest accepted request body, bytes.
     pub max_body_bytes: usize,
+    /// Time allowed to receive a whole request body (`--body-timeout-secs`).
+    pub body_timeout: Duration,
+    /// Submissions being received or validated at once (`--max-concurrent-submits`).
+    pub submits: Arc<Semaphore>,
+    /// The size of `submits`.
+    pub max_concurrent_submits: usize,
+    /// How long a submission waits for a slot before 503 `too_many_submissions`.
+    pub submit_queue_wait: Duration,
 }
 
 /// One route the router serves.
@@ -116,10 +129,11 @@ pub fn route_table() -> Vec<RouteSpec> {
 /// The whole API with its layers, ready to serve.
 pub fn router(state: AppState) -> Router {
     let (v1, open, _) = build();
-    let v1 = v1.route_layer(middleware::from_fn_with_state(state.clone(), require_token));
     v1.merge(open)
         .fallback(route_not_found)
         .method_not_allowed_fallback(method_not_allowed)
+        .layer(middleware::from_fn_with_state(state.clone(), require_token))
+        .layer(middleware::from_fn(limit_uri))
         .layer(DefaultBodyLimit::max(state.max_body_bytes))
         .layer(tower_http::catch_panic::CatchPanicLayer::custom(
             panic_response,
@@ -128,9 +142,31 @@ pub fn router(state: AppState) -> Router {
         .with_state(state)
 }
 
-/// Rejects /v1 requests without the configured bearer token.
+/// Rejects a URI over [`MAX_URI_BYTES`] (414).
+async fn limit_uri(request: Request, next: Next) -> Response {
+    let len = request
+        .uri()
+        .path_and_query()
+        .map_or(0, |pq| pq.as_str().len());
+    if len > MAX_URI_BYTES {
+        return ApiError::UriTooLong {
+            len,
+            limit: MAX_URI_BYTES,
+        }
+        .into_response();
+    }
+    next.run(request).await
+}
+
+/// Whether a request path is under /v1 (and so needs the token when one is set).
+fn is_v1(path: &str) -> bool {
+    path == "/v1" || path.starts_with("/v1/")
+}
+
+/// Rejects /v1 requests without the configured bearer token. It runs before routing, so a
+/// client without the token learns nothing about which /v1 routes exist.
 async fn require_token(State(state): State<AppState>, request: Request, next: Next) -> Response {
-    if let Some(token) = &state.api_token {
+    if let (Some(token), true) = (&state.api_token, is_v1(request.uri().path())) {
         let given = request
             .headers()
             .get(header::AUTHORIZATION)

@@ -56,15 +56,8 @@ async fn energy(
     };
     let max = i64::MAX as u64;
     let from_step = params.u64_in("from_step", 0, max)?.unwrap_or(0);
+    // A to_step before from_step is an empty range: an empty page with nothing to follow.
     let to_step = params.u64_in("to_step", 0, max)?;
-    if let Some(to) = to_step {
-        if to < from_step {
-            return Err(ApiError::param(
-                "to_step",
-                format!("to_step ({to}) is before from_step ({from_step})"),
-            ));
-        }
-    }
     let default_limit = if csv {
         ENERGY_CSV_DEFAULT_LIMIT
     } else {
@@ -179,20 +172,42 @@ async fn slides(
 }
 
 /// Block ids of a scene given in the explicit `blocks` form (a slope form yields none: its
-/// blocks are known once generated).
+/// blocks are known once generated). They were stored at submit; jobs stored before that
+/// have them read from the scene, with a parser that keeps only the ids. Either way the
+/// parsing runs on a blocking thread, never on the async runtime.
 async fn scene_block_ids(state: &AppState, id: uuid::Uuid) -> Result<Vec<String>, ApiError> {
-    let Some(text) = state.store.scene(id).await? else {
-        return Ok(Vec::new());
+    let (text, stored) = match state.store.block_ids(id).await? {
+        Some(ids) => (ids, true),
+        None => match state.store.scene(id).await? {
+            Some(scene) => (scene, false),
+            None => return Ok(Vec::new()),
+        },
     };
-    let value: serde_json::Value = serde_json::from_str(&text).unwrap_or(serde_json::Value::Null);
-    Ok(value
-        .get("blocks")
-        .and_then(|b| b.as_array())
-        .map(|blocks| {
-            blocks
-                .iter()
-                .filter_map(|b| b.get("id").and_then(|i| i.as_str()).map(str::to_string))
-                .collect()
-        })
-        .unwrap_or_default())
+    tokio::task::spawn_blocking(move || {
+        if stored {
+            serde_json::from_str::<Vec<String>>(&text).unwrap_or_default()
+        } else {
+            block_ids_of_scene(&text)
+        }
+    })
+    .await
+    .map_err(|e| ApiError::Internal(format!("reading block ids failed: {e}")))
+}
+
+/// The ids of `blocks[*].id` in a scene text, everything else skipped unparsed.
+fn block_ids_of_scene(text: &str) -> Vec<String> {
+    #[derive(serde::Deserialize)]
+    struct Ids {
+        #[serde(default)]
+        blocks: Option<Vec<Id>>,
+    }
+    #[derive(serde::Deserialize)]
+    struct Id {
+        id: String,
+    }
+    serde_json::from_str::<Ids>(text)
+        .ok()
+        .and_then(|s| s.blocks)
+        .map(|b| b.into_iter().map(|i| i.id).collect())
+        .unwrap_or_default()
 }

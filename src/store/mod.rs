@@ -155,6 +155,8 @@ pub struct NewJob {
     pub idempotency_key: Option<String>,
     /// slopedem version.
     pub solver_version: String,
+    /// Ids of the scene's explicit blocks in order, as a JSON array (None for the slope form).
+    pub block_ids: Option<String>,
 }
 
 /// What [`JobStore::submit`] did.
@@ -336,6 +338,10 @@ pub trait JobStore: Send + Sync + 'static {
 
     /// The scene text of a job as received, or None.
     fn scene(&self, id: Uuid) -> StoreFuture<'_, Option<String>>;
+
+    /// The block ids stored at submit (a JSON array), or None: no such job, a slope-form
+    /// scene, or a job stored before they were kept.
+    fn block_ids(&self, id: Uuid) -> StoreFuture<'_, Option<String>>;
 
     /// A page of jobs, newest first.
     fn list_jobs(&self, filter: JobFilter) -> StoreFuture<'_, JobPage>;

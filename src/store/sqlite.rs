@@ -1,7 +1,10 @@
 //! The SQLite job store: every SQL statement of the service is in this file.
 //!
 //! Pragmas are set through [`SqliteConnectOptions`] so that every pooled connection has them
-//! (WAL, synchronous NORMAL, a busy timeout, foreign keys). Write transactions start with
+//! (WAL, synchronous FULL, a busy timeout, foreign keys). FULL makes every commit durable
+//! against power loss: WAL is synced on each commit, so an acknowledged submission (202) or
+//! a finished job survives a power cut, as the README promises; NORMAL syncs only at
+//! checkpoints and may lose the last commits. Write transactions start with
 //! `BEGIN IMMEDIATE`, so they take the write lock up front and wait on the busy timeout
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
@@ -56,7 +59,7 @@ impl SqliteStore {
             .filename(path)
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Normal)
+            .synchronous(SqliteSynchronous::Full)
             .busy_timeout(BUSY_TIMEOUT)
             .foreign_keys(true)
             .row_buffer_size(4096);
@@ -67,6 +70,13 @@ impl SqliteStore {
             .await?;
         MIGRATOR.run(&pool).await?;
         Ok(SqliteStore { pool })
+    }
+
+    /// `PRAGMA synchronous` of one pooled connection (2 = FULL), for checks and diagnostics.
+    pub async fn synchronous(&self) -> Result<i64, StoreError> {
+        Ok(sqlx::query_scalar("PRAGMA synchronous")
+            .fetch_one(&self.pool)
+            .await?)
     }
 
     async fn job_key(&self, id: Uuid) -> Result<Option<i64>, StoreError> {
@@ -87,8 +97,8 @@ impl SqliteStore {
 
     async fn do_submit(&self, job: NewJob) -> Result<Submitted, StoreError> {
         let row = sqlx::query(concat!(
-            "INSERT INTO jobs (id, label, scene, scene_hash, body_hash, idempotency_key, solver_version, created_at) ",
-            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ",
+            "INSERT INTO jobs (id, label, scene, scene_hash, body_hash, idempotency_key, solver_version, block_ids, created_at) ",
+            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ",
             now_sql!(),
             ") ON CONFLICT (idempotency_key) DO NOTHING RETURNING ",
             job_cols!()
@@ -100,6 +110,7 @@ impl SqliteStore {
         .bind(&job.body_hash)
         .bind(job.idempotency_key.as_deref())
         .bind(&job.solver_version)
+        .bind(job.block_ids.as_deref())
         .fetch_optional(&self.pool)
         .await?;
         if let Some(row) = row {
@@ -597,6 +608,17 @@ impl JobStore for SqliteStore {
                 .bind(id.to_string())
                 .fetch_optional(&self.pool)
                 .await?)
+        })
+    }
+
+    fn block_ids(&self, id: Uuid) -> StoreFuture<'_, Option<String>> {
+        Box::pin(async move {
+            let v: Option<Option<String>> =
+                sqlx::query_scalar("SELECT block_ids FROM jobs WHERE id = ?1")
+                    .bind(id.to_string())
+                    .fetch_optional(&self.pool)
+                    .await?;
+            Ok(v.flatten())
         })
     }
 

@@ -4,7 +4,9 @@
 
 mod bad_input;
 mod faults;
+mod generated_client;
 mod harness;
+mod hygiene;
 mod lifecycle;
 mod load;
 mod openapi;

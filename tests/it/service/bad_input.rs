@@ -133,7 +133,6 @@ async fn unknown_jobs_bad_parameters_and_wrong_states() {
         ("limit=100001", "limit"),
         ("limit=ten", "limit"),
         ("from_step=-1", "from_step"),
-        ("from_step=5&to_step=4", "to_step"),
         ("to_step=1.5", "to_step"),
         ("trial=x", "trial"),
         ("format=xml", "format"),
@@ -143,8 +142,17 @@ async fn unknown_jobs_bad_parameters_and_wrong_states() {
         let r = c.get(energy, &[&id], query).await;
         assert_error(r, 400, "invalid_parameter", Some(name)).await;
     }
+    // An empty step range is an empty page, not an error (openapi.yaml cannot say "to_step
+    // not before from_step", so the server does not ask it).
+    let r = c.get(energy, &[&id], "from_step=5&to_step=4").await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    assert_eq!(r.json["records"].as_array().unwrap().len(), 0);
+    assert_eq!(r.json["next_from_step"], Value::Null);
     for (query, name) in [
         ("status=finished", "status"),
+        ("status=", "status"),
+        ("status=queued,,done", "status"),
+        ("status=%20queued", "status"),
         ("limit=0", "limit"),
         ("cursor=abc", "cursor"),
         ("page=2", "page"),

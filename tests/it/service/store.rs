@@ -19,6 +19,7 @@ fn new_job(key: Option<&str>) -> NewJob {
         body_hash: "b".into(),
         idempotency_key: key.map(str::to_string),
         solver_version: "test".into(),
+        block_ids: None,
     }
 }
 
@@ -272,4 +273,33 @@ async fn readers_never_see_half_a_batch_and_floats_round_trip_exactly() {
         assert!(!flags[0].sliding);
         assert_eq!(flags[1].sliding, want, "step {step}");
     }
+}
+
+/// Every pooled connection commits with synchronous=FULL (issue 19, item 11): an
+/// acknowledged submission or finish is on disk before the answer, power loss included.
+#[tokio::test]
+async fn every_connection_commits_durably_with_synchronous_full() {
+    let db = TempDb::new();
+    let store = Arc::new(SqliteStore::open(&db.path).await.unwrap());
+    // Ask several connections at once, so the answer does not come from one alone.
+    let answers = futures_join(store.clone(), 6).await;
+    assert!(
+        answers.iter().all(|s| *s == 2),
+        "PRAGMA synchronous: {answers:?} (2 = FULL)"
+    );
+    store.close().await.unwrap();
+}
+
+async fn futures_join(store: Arc<SqliteStore>, n: usize) -> Vec<i64> {
+    let tasks: Vec<_> = (0..n)
+        .map(|_| {
+            let s = store.clone();
+            tokio::spawn(async move { s.synchronous().await.unwrap() })
+        })
+        .collect();
+    let mut out = Vec::new();
+    for t in tasks {
+        out.push(t.await.unwrap());
+    }
+    out
 }

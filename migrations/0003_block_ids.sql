@@ -1,0 +1,6 @@
+-- slopedem job store, schema 3: the ids of a scene's explicit blocks, in order, as a JSON
+-- array, stored at submit so that the slide flags of a job not yet done can be listed
+-- without parsing its stored scene again (NULL for the slope form, whose blocks are known
+-- once generated, and for jobs stored before this schema).
+
+ALTER TABLE jobs ADD COLUMN block_ids TEXT;
