@@ -34,6 +34,10 @@ pub struct BenchHttpArgs {
     /// Records per transaction when storing them (a running job flushes a few times a second).
     #[arg(long, default_value_t = 5_000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub energy_batch: u32,
+    /// SQLite durability of the measured service: `full` (what `serve` uses) or `normal`
+    /// (to measure what durable commits cost).
+    #[arg(long, value_enum, default_value_t = store::Durability::Full)]
+    pub synchronous: store::Durability,
     /// Directory for the benchmark's database files (default: a new one under the system
     /// temp directory, removed afterwards).
     #[arg(long)]
@@ -101,6 +105,7 @@ async fn run_all(args: &BenchHttpArgs, dir: &Path) -> anyhow::Result<serde_json:
     let mut config = crate::ServiceConfig::new(dir.join("http.db"));
     config.bind = "127.0.0.1:0".to_string();
     config.workers = 0;
+    config.durability = args.synchronous;
     let service = crate::start(config).await?;
     let addr = service.addr();
     let body = SMALL_SCENE.as_bytes().to_vec();
@@ -137,6 +142,7 @@ async fn run_all(args: &BenchHttpArgs, dir: &Path) -> anyhow::Result<serde_json:
         "bench": "http",
         "cores": std::thread::available_parallelism().map_or(1, |n| n.get()),
         "concurrency": args.concurrency,
+        "synchronous": format!("{:?}", args.synchronous).to_ascii_uppercase(),
         "post_jobs": post,
         "get_job": get,
         "energy_store": energy,

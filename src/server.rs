@@ -99,6 +99,8 @@ pub struct ServiceConfig {
     pub max_concurrent_submits: usize,
     /// How long a submission waits for one of those slots before 503 (10 s).
     pub submit_queue_wait: Duration,
+    /// When commits reach the disk (always [`store::Durability::Full`] for `serve`).
+    pub durability: store::Durability,
 }
 
 impl ServiceConfig {
@@ -120,6 +122,7 @@ impl ServiceConfig {
             max_connections: 512,
             max_concurrent_submits: 2,
             submit_queue_wait: Duration::from_secs(10),
+            durability: store::Durability::Full,
         }
     }
 }
@@ -191,7 +194,7 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let db_lock = lock_database(&config.db)?;
-    let store = store::open(&config.db)
+    let store = store::open_with(&config.db, config.durability)
         .await
         .with_context(|| format!("opening {}", config.db.display()))?;
     let recovery = store

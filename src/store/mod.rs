@@ -411,7 +411,30 @@ pub trait JobStore: Send + Sync + 'static {
 /// The store handle routes and workers share.
 pub type DynStore = std::sync::Arc<dyn JobStore>;
 
-/// Opens the store at `path` (SQLite; created if missing) and applies the migrations.
+/// Opens the store at `path` (SQLite; created if missing) and applies the migrations, with
+/// durable commits ([`Durability::Full`]).
 pub async fn open(path: &std::path::Path) -> Result<DynStore, StoreError> {
-    Ok(std::sync::Arc::new(SqliteStore::open(path).await?))
+    open_with(path, Durability::Full).await
+}
+
+/// [`open`] with a chosen durability (`slopedem bench http --synchronous` measures both).
+pub async fn open_with(
+    path: &std::path::Path,
+    durability: Durability,
+) -> Result<DynStore, StoreError> {
+    Ok(std::sync::Arc::new(
+        SqliteStore::open_with(path, durability).await?,
+    ))
+}
+
+/// When a commit reaches the disk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Durability {
+    /// `synchronous=FULL`: the WAL is synced at every commit, so every acknowledged write
+    /// survives power loss (the service's setting).
+    #[default]
+    Full,
+    /// `synchronous=NORMAL`: synced at checkpoints only; the last commits can be lost on power
+    /// loss (never on a process crash). Only for measuring what FULL costs.
+    Normal,
 }

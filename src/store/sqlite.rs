@@ -9,8 +9,8 @@
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
 use super::{
-    BlockFlag, CancelOutcome, ClaimedJob, EnergyQuery, Finish, JobCursor, JobFilter, JobPage,
-    JobProgress, JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch,
+    BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, JobCursor, JobFilter,
+    JobPage, JobProgress, JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch,
     Recovery, Requeued, SlideTransition, StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
 };
 use slopedem_solver::result::{BlockResult, EnergyRecord, ResultDoc};
@@ -53,13 +53,23 @@ pub struct SqliteStore {
 }
 
 impl SqliteStore {
-    /// Opens (creating if missing) the database file at `path` and applies the migrations.
+    /// Opens (creating if missing) the database file at `path` and applies the migrations,
+    /// with durable commits.
     pub async fn open(path: &Path) -> Result<SqliteStore, StoreError> {
+        SqliteStore::open_with(path, Durability::Full).await
+    }
+
+    /// [`SqliteStore::open`] with a chosen durability.
+    pub async fn open_with(path: &Path, durability: Durability) -> Result<SqliteStore, StoreError> {
+        let synchronous = match durability {
+            Durability::Full => SqliteSynchronous::Full,
+            Durability::Normal => SqliteSynchronous::Normal,
+        };
         let options = SqliteConnectOptions::new()
             .filename(path)
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Full)
+            .synchronous(synchronous)
             .busy_timeout(BUSY_TIMEOUT)
             .foreign_keys(true)
             .row_buffer_size(4096);
