@@ -84,7 +84,7 @@ fn choose_time_step(scene: Scene, mut built: Built, t0: Instant) -> Result<Prepa
         }
         None => automatic_time_step(c, &bound, spin, &mut warnings),
     };
-    built.set_time_step(c.damping.mass, dt);
+    built.set_time_step(c.damping.mass, dt)?;
     Ok(Prepared {
         scene,
         built,
