@@ -93,7 +93,7 @@ fn single_daylighting_plane_slides_when_phi_is_below_its_dip_and_stands_above() 
         let r = run_value(&v, None);
         let free = free_blocks(&r);
         assert_eq!(free.len(), 1, "one free block, the planar block");
-        let gen = r.diagnostics.generated.as_ref().unwrap();
+        let gen = serde_json::to_value(r.diagnostics.generated.as_ref().unwrap()).unwrap();
         assert_eq!(gen["pairs_by_joint"], json!({ "bedding": 1 }));
         let b = free[0];
         let d = norm(b.displacement);
@@ -417,7 +417,7 @@ fn open_pit_example_generates_runs_and_reports_its_kinematics() {
     println!("open pit kinematics: {s}");
     assert!(s["removable"].as_u64().unwrap() > 0);
     let r = run_value(&v, None);
-    let gen = r.diagnostics.generated.as_ref().unwrap();
+    let gen = serde_json::to_value(r.diagnostics.generated.as_ref().unwrap()).unwrap();
     println!(
         "open pit: {} blocks ({} free), {} contacts, {} LPs, {} steps, {:?}, wall {:.2} s",
         gen["blocks"],
@@ -436,12 +436,14 @@ fn open_pit_example_generates_runs_and_reports_its_kinematics() {
 fn ten_thousand_block_slope_generates_with_every_block_valid() {
     // The benchmark slope (`slopedem bench slope --blocks 10000` times it).
     let scene = slopedem_bench::slope::slope_scene(1.45);
-    let (blocks, pairs, gen, _) = slopedem_solver::scene::slope::expand_slope(&scene).unwrap();
+    let assembly = slopedem_solver::slope::generate(&scene).unwrap();
+    let blocks = &assembly.polyhedra;
+    let gen = serde_json::to_value(&assembly.slope.as_ref().unwrap().generated).unwrap();
     println!(
         "{} blocks, {} free, {} pairs, smallest {}, thinnest {}",
         blocks.len(),
         gen["free_blocks"],
-        pairs.len(),
+        gen["pairs"],
         gen["smallest_block"],
         gen["thinnest_block"]
     );

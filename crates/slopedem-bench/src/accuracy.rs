@@ -751,7 +751,8 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
         let steps = (window / dt).floor() as u64;
         let first = format!("s{}", PULSE_COLUMN - 1);
         let last = format!("s{}", PULSE_COLUMN - 1 - PULSE_BLOCKS);
-        let built0 = slopedem_solver::dynamics::build_model(&scene, None)?;
+        let assembly = slopedem_solver::assembly::assemble(&scene)?;
+        let built0 = slopedem_solver::dynamics::build_model(&scene, assembly, None)?;
         let i1 = built0.model_index[built0
             .ids
             .iter()

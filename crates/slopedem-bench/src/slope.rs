@@ -3,8 +3,9 @@
 
 use super::{peak_rss_bytes, SlopeArgs};
 use serde_json::json;
-use slopedem_solver::dynamics::{build_from_blocks, frequency_bound};
-use slopedem_solver::scene::{parse_scene, slope::expand_slope, Scene};
+use slopedem_solver::analysis::kinematics;
+use slopedem_solver::dynamics::{build_model, frequency_bound};
+use slopedem_solver::scene::{parse_scene, Scene};
 use std::time::Instant;
 
 /// Joint-set spacing that gives about 10,000 blocks in [`slope_scene`]; the block count
@@ -46,11 +47,11 @@ pub fn slope_document(spacing: f64) -> serde_json::Value {
 
 /// Runs the slope benchmark and prints its JSON line: `cores`, `threads`, `target_blocks`,
 /// `spacing`, `blocks`, `free_blocks`, `pairs`, `contacts`, `lumped_points`,
-/// `generate_seconds` (cutting, slivers, fixing, contacts and joints: [`expand_slope`]),
-/// `setup_seconds` (the model from the generated blocks: contacts again, lumped points, mass
-/// properties, the time-step bound), `kinematics_seconds` (with `--kinematics`: the whole
-/// [`slopedem_solver::analysis::kinematics::kinematics`] call, generation included; else null),
-/// `removable_bodies` (likewise), `peak_rss_bytes`.
+/// `generate_seconds` (the assembly: cutting, slivers, fixing, the one contact search and the
+/// joints, [`slopedem_solver::slope::generate`]), `setup_seconds` (the model from that
+/// assembly: lumped points, mass properties, the time-step bound), `kinematics_seconds`
+/// (with `--kinematics`: [`kinematics::report`] on the same assembly, as a run makes it; else
+/// null), `removable_bodies` (likewise), `peak_rss_bytes`.
 pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
@@ -65,24 +66,24 @@ pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
         let mut scene = slope_scene(spacing);
         scene.slope.as_mut().expect("slope").max_blocks = Some(target.saturating_mul(20).max(1000));
         let t0 = Instant::now();
-        let (specs, pairs, generated, _warnings) = expand_slope(&scene)?;
+        let assembly = slopedem_solver::slope::generate(&scene)?;
         let generate_seconds = t0.elapsed().as_secs_f64();
-        let blocks = specs.len();
-        let n_pairs = pairs.len();
-        let t1 = Instant::now();
-        let built = build_from_blocks(&scene, std::borrow::Cow::Borrowed(&specs), &pairs, None)?;
-        let _bound = frequency_bound(&built.model, built.plan.rotation);
-        let setup_seconds = t1.elapsed().as_secs_f64();
-        let (contacts, lps) = (built.model.n_contacts(), built.model.n_lps());
-        drop(built);
+        let blocks = assembly.polyhedra.len();
+        let generated = assembly.slope.as_ref().expect("a slope").generated.clone();
         let (kinematics_seconds, removable) = if args.kinematics {
             let t2 = Instant::now();
-            let k = slopedem_solver::analysis::kinematics::kinematics(&scene);
+            let k = kinematics::report(&scene, &assembly);
             let removable = k.as_ref().and_then(|k| k["summary"]["removable"].as_u64());
             (Some(t2.elapsed().as_secs_f64()), removable)
         } else {
             (None, None)
         };
+        let t1 = Instant::now();
+        let built = build_model(&scene, assembly, None)?;
+        let _bound = frequency_bound(&built.model, built.plan.rotation);
+        let setup_seconds = t1.elapsed().as_secs_f64();
+        let (contacts, lps) = (built.model.n_contacts(), built.model.n_lps());
+        drop(built);
         Ok(json!({
             "bench": "slope",
             "cores": cores,
@@ -90,8 +91,8 @@ pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
             "target_blocks": target,
             "spacing": spacing,
             "blocks": blocks,
-            "free_blocks": generated["free_blocks"],
-            "pairs": n_pairs,
+            "free_blocks": generated.free_blocks,
+            "pairs": generated.pairs,
             "contacts": contacts,
             "lumped_points": lps,
             "generate_seconds": generate_seconds,

@@ -3,7 +3,8 @@
 //! geomechanics").
 //!
 //! A pure, synchronous library: it knows nothing of HTTP, SQL or async. [`scene`] reads and
-//! validates the scene document, [`geometry`] holds convex polyhedra and their mass
+//! validates the scene document, [`slope`] cuts a slope form into blocks, [`assembly`] turns
+//! either form into the blocks and contact faces set-up starts from, [`geometry`] holds convex polyhedra and their mass
 //! properties, [`contact`] finds the contact faces at set-up and places their lumped points,
 //! [`joint`] resolves joint stiffness and strength, [`dynamics`] compiles a
 //! [`dynamics::StepPlan`] and integrates the motion, [`analysis`] drives a run and its stop
@@ -14,6 +15,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod analysis;
+pub mod assembly;
 pub mod contact;
 pub mod dynamics;
 pub mod geometry;
@@ -21,6 +23,7 @@ pub mod joint;
 pub mod memory;
 pub mod result;
 pub mod scene;
+pub mod slope;
 
 /// Version of the solver, stored with every job and printed in every result.
 pub const SOLVER_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -117,7 +117,7 @@ pub struct Diagnostics {
     pub setup_seconds: f64,
     /// Blocks generated from a slope form, when the scene used one.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub generated: Option<serde_json::Value>,
+    pub generated: Option<crate::slope::GeneratedReport>,
 }
 
 /// The settings a run used, with every default resolved.

@@ -2,6 +2,7 @@
 //! criteria (seed eq. 24, 25) and divergence checks, and the result document.
 
 use super::{Control, Observer, Progress, RunError, RunOptions};
+use crate::assembly::Assembly;
 use crate::dynamics::{frequency_bound, v3, Built, Model, StepMode, Stepper, TimeStepBound};
 use crate::result::{
     BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings,
@@ -98,16 +99,25 @@ pub struct Prepared {
 /// Builds the model of `scene` and chooses its time step (contract "Control").
 pub fn prepare(scene: &Scene) -> Result<Prepared, RunError> {
     let t0 = Instant::now();
-    let built = crate::dynamics::build_model(scene, None)?;
-    choose_time_step(scene, built, t0)
+    let assembly = crate::assembly::assemble(scene)?;
+    set_up(scene, assembly, t0)
 }
 
 /// [`prepare`] for a caller that owns its scene: the block list is taken out of `scene` and
-/// released during set-up ([`crate::dynamics::build_model_taking_blocks`]); the run needs
+/// released during set-up ([`crate::assembly::assemble_taking_blocks`]); the run needs
 /// only the model, so `scene` (without its blocks) is still what [`step_loop`] takes.
 pub fn prepare_taking_blocks(scene: &mut Scene) -> Result<Prepared, RunError> {
     let t0 = Instant::now();
-    let built = crate::dynamics::build_model_taking_blocks(scene, None)?;
+    let assembly = crate::assembly::assemble_taking_blocks(scene)?;
+    set_up(scene, assembly, t0)
+}
+
+/// The model of an assembled scene and its time step. A slope's kinematic check reads the
+/// assembly first (the same blocks and contact faces), then set-up consumes it.
+fn set_up(scene: &Scene, assembly: Assembly, t0: Instant) -> Result<Prepared, RunError> {
+    let kinematics = super::kinematics::report(scene, &assembly);
+    let mut built = crate::dynamics::build_model(scene, assembly, None)?;
+    built.kinematics = kinematics;
     choose_time_step(scene, built, t0)
 }
 
@@ -698,6 +708,6 @@ pub fn result_document(
         joints,
         diagnostics,
         fos: None,
-        kinematics: None,
+        kinematics: built.kinematics.clone(),
     }
 }

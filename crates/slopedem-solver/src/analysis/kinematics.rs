@@ -7,7 +7,7 @@
 //! [`kinematics`] returns `None` for a scene without `slope`, else a JSON object:
 //!
 //! - `faces`: the segments of the ground profile inside the domain (see
-//!   [`crate::scene::slope::profile_segments`]) that are not level: `{"index", "from", "to",
+//!   [`crate::slope::profile_segments`]) that are not level: `{"index", "from", "to",
 //!   "dip_deg", "dip_direction_deg"}`. `index` counts segments along the clipped profile;
 //!   `from`/`to` are (x, z) in the slope's frame; the dip direction is that of the outward
 //!   normal, degrees clockwise from north (world).
@@ -61,10 +61,10 @@
 //!   factor, or null when no body is removable.
 //! - `error`: present only when the slope could not be generated (then `blocks` is empty).
 
-use crate::contact::ContactFace;
+use crate::assembly::Assembly;
 use crate::geometry::Vec3;
-use crate::scene::slope::{dip_normal, generate_blocks, profile_segments, FaceSource};
 use crate::scene::Scene;
+use crate::slope::{dip_normal, profile_segments, FaceSource, JointFace};
 use serde_json::{json, Value};
 
 /// Planar sliding: the plane's dip direction within this of the face's, degrees.
@@ -80,8 +80,46 @@ const PARALLEL: f64 = 1e-7;
 const ORIENTATION_TOLERANCE_DEG: f64 = 1e-6;
 
 /// The kinematic and limit-equilibrium report of a slope scene (module doc), or `None` when
-/// the scene has no `slope`.
+/// the scene has no `slope`. Cuts the slope itself; a run uses [`report`] on the assembly
+/// it already has.
 pub fn kinematics(scene: &Scene) -> Option<Value> {
+    scene.slope.as_ref()?;
+    match crate::slope::generate(scene) {
+        Ok(assembly) => report(scene, &assembly),
+        Err(e) => Some(with_limit_equilibrium(markland(scene)?, Err(e.to_string()))),
+    }
+}
+
+/// The kinematic and limit-equilibrium report (module doc) of a slope scene's assembly (as
+/// [`crate::slope::generate`] made it), or `None` when the assembly is not of a slope form.
+pub fn report(scene: &Scene, assembly: &Assembly) -> Option<Value> {
+    assembly.slope.as_ref()?;
+    let out = markland(scene)?;
+    Some(with_limit_equilibrium(
+        out,
+        limit_equilibrium(scene, assembly),
+    ))
+}
+
+/// The report's `blocks` and `summary`, or its `error`.
+fn with_limit_equilibrium(mut out: Value, le: Result<(Value, Value), String>) -> Value {
+    match le {
+        Ok((blocks, summary)) => {
+            out["blocks"] = blocks;
+            out["summary"] = summary;
+        }
+        Err(e) => {
+            out["blocks"] = json!([]);
+            out["summary"] = Value::Null;
+            out["error"] = json!(e);
+        }
+    }
+    out
+}
+
+/// Markland's tests of every joint orientation against every face orientation: the report
+/// without its limit equilibrium.
+fn markland(scene: &Scene) -> Option<Value> {
     let slope = scene.slope.as_ref()?;
     let faces: Vec<_> = profile_segments(slope)
         .into_iter()
@@ -153,7 +191,7 @@ pub fn kinematics(scene: &Scene) -> Option<Value> {
                     "cohesion": p.cohesion })
         })
         .collect();
-    let mut out = json!({
+    Some(json!({
         "faces": face_list,
         "planes": plane_json,
         "lateral_limits_deg": { "planar": PLANAR_LATERAL_LIMIT_DEG, "toppling": TOPPLING_LATERAL_LIMIT_DEG },
@@ -161,19 +199,7 @@ pub fn kinematics(scene: &Scene) -> Option<Value> {
         "wedge": wedge,
         "toppling": toppling,
         "possible": { "planar": possible_planar, "wedge": possible_wedge, "toppling": possible_toppling },
-    });
-    match limit_equilibrium(scene) {
-        Ok((blocks, summary)) => {
-            out["blocks"] = blocks;
-            out["summary"] = summary;
-        }
-        Err(e) => {
-            out["blocks"] = json!([]);
-            out["summary"] = Value::Null;
-            out["error"] = json!(e);
-        }
-    }
-    Some(out)
+    }))
 }
 
 /// A joint orientation of the slope form with the strength of its joint.
@@ -431,17 +457,18 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
 
 /// Limit equilibrium of every removable body of the generated slope: the `blocks` list and
 /// the `summary`.
-fn limit_equilibrium(scene: &Scene) -> Result<(Value, Value), String> {
+fn limit_equilibrium(scene: &Scene, g: &Assembly) -> Result<(Value, Value), String> {
     let slope = scene.slope.as_ref().expect("slope scene");
-    let g = generate_blocks(scene).map_err(|e| e.to_string())?;
-    let n = g.solids.len();
+    let contacts: &[JointFace] = &g.slope.as_ref().expect("a slope assembly").faces;
+    let n = g.polyhedra.len();
     let intact = scene.joints.get(&slope.intact);
     let glue_strong = intact.is_some_and(|j| j.cohesion > 0.0 || j.tensile_strength > 0.0);
-    let glue = |k: usize| glue_strong && g.joints[k] == slope.intact;
+    let intact_index = scene.joints.keys().position(|j| *j == slope.intact);
+    let glue = |k: usize| glue_strong && Some(contacts[k].joint as usize) == intact_index;
 
     // Bodies: blocks joined by bonded faces.
     let mut parent: Vec<usize> = (0..n).collect();
-    for (k, c) in g.contacts.iter().enumerate() {
+    for (k, c) in contacts.iter().enumerate() {
         if glue(k) {
             let (ra, rb) = (find(&mut parent, c.a), find(&mut parent, c.b));
             if ra != rb {
@@ -461,7 +488,7 @@ fn limit_equilibrium(scene: &Scene) -> Result<(Value, Value), String> {
         }
     }
     let mut faces_of: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
-    for (k, c) in g.contacts.iter().enumerate() {
+    for (k, c) in contacts.iter().enumerate() {
         let (ra, rb) = (root[c.a], root[c.b]);
         if ra != rb {
             faces_of.entry(ra).or_default().push(k);
@@ -481,7 +508,6 @@ fn limit_equilibrium(scene: &Scene) -> Result<(Value, Value), String> {
         .values()
         .map(|j| (j.friction_deg.to_radians().tan(), j.cohesion))
         .collect();
-    let joint_index = |name: &str| joint_names.iter().position(|j| *j == name).unwrap_or(0);
 
     let free_blocks = g.fixed.iter().filter(|f| !**f).count();
     let mut bodies = 0usize;
@@ -494,7 +520,7 @@ fn limit_equilibrium(scene: &Scene) -> Result<(Value, Value), String> {
         bodies += 1;
         let volume: f64 = blocks
             .iter()
-            .map(|&i| g.solids[i].mass_properties().volume)
+            .map(|&i| g.polyhedra[i].mass_properties().volume)
             .sum();
         let weight = gravity * (density * volume);
         if weight.norm() == 0.0 {
@@ -505,15 +531,15 @@ fn limit_equilibrium(scene: &Scene) -> Result<(Value, Value), String> {
             .map(|ks| {
                 ks.iter()
                     .map(|&k| {
-                        let c: &ContactFace = &g.contacts[k];
+                        let c = &contacts[k];
                         let n = if root[c.a] == r { c.normal } else { -c.normal };
-                        let j = joint_index(&g.joints[k]);
+                        let j = c.joint as usize;
                         BodyFace {
                             n,
                             area: c.area,
                             tan_phi: strength[j].0,
                             cohesion: strength[j].1,
-                            source: g.sources[k],
+                            source: c.source,
                             joint: j,
                         }
                     })

@@ -102,7 +102,7 @@ pub fn run(
             Analysis::Dynamic => dynamic::run_dynamic(scene, options, observer),
             Analysis::Fos => fos::run_fos(scene, options, observer),
         }?;
-        attach_kinematics(scene, &mut doc);
+        attach_kinematics(&mut doc);
         Ok(doc)
     })
 }
@@ -124,7 +124,7 @@ pub fn run_owned(
     pool.install(|| {
         let mut doc = dynamic::run_dynamic_taking_blocks(&mut scene, options, observer)?;
         doc.diagnostics.settings.scene_hash = hash;
-        attach_kinematics(&scene, &mut doc);
+        attach_kinematics(&mut doc);
         Ok(doc)
     })
 }
@@ -144,11 +144,11 @@ fn thread_pool(options: &RunOptions) -> Result<rayon::ThreadPool, RunError> {
 /// differ before the result warns (issue 7).
 pub const FOS_LE_DISAGREEMENT: f64 = 0.05;
 
-/// Adds the kinematic and limit-equilibrium check of a slope scene to its result, with a
-/// warning where the strength-reduction factor and the lowest limit-equilibrium factor
-/// disagree by more than [`FOS_LE_DISAGREEMENT`].
-fn attach_kinematics(scene: &Scene, doc: &mut ResultDoc) {
-    let Some(k) = kinematics::kinematics(scene) else {
+/// Warns, in a result with the kinematic and limit-equilibrium check of a slope scene (made at
+/// set-up from the run's own assembly), where the strength-reduction factor and the lowest
+/// limit-equilibrium factor disagree by more than [`FOS_LE_DISAGREEMENT`].
+fn attach_kinematics(doc: &mut ResultDoc) {
+    let Some(k) = doc.kinematics.take() else {
         return;
     };
     if let Some(e) = k.get("error").and_then(|e| e.as_str()) {
@@ -254,7 +254,7 @@ mod tests {
         // Move the factor 10% away: the warning names both numbers.
         doc.diagnostics.warnings.clear();
         doc.fos.as_mut().unwrap().factor = 1.1 * le;
-        attach_kinematics(&scene, &mut doc);
+        attach_kinematics(&mut doc);
         let w = doc
             .diagnostics
             .warnings
@@ -270,7 +270,7 @@ mod tests {
         let f = doc.fos.as_mut().unwrap();
         f.bracket = [2.0, 2.0];
         f.factor = 2.0;
-        attach_kinematics(&scene, &mut doc);
+        attach_kinematics(&mut doc);
         assert!(!compared(&doc), "{:?}", doc.diagnostics.warnings);
         // A dynamic run of the same slope carries the report too, with nothing to compare.
         let dynamic = run(

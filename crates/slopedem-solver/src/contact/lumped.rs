@@ -1,7 +1,7 @@
 //! Lumped points (LPs) on a contact polygon (contract "Lumped points"; seed paper 3.1.2, 3.2).
 
+use super::LpRule;
 use crate::geometry::{polygon_area_centroid, Vec3};
-use crate::scene::LpRule;
 
 /// One lumped point: where its springs act and the area they represent.
 #[derive(Debug, Clone, Copy, PartialEq)]

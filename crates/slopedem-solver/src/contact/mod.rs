@@ -7,6 +7,18 @@ pub mod support;
 
 use crate::geometry::{ConvexPolyhedron, Vec3};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// How lumped points are placed on a contact polygon (contract, "Lumped points").
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LpRule {
+    /// LP i at the centroid of triangle (C, Pi, Pi+1), carrying its area (NURBM, the default).
+    #[default]
+    TriangleCentroid,
+    /// LP i at the midpoint of C–Pi, carrying the polygon's share nearest to Pi (BPEC).
+    CornerMidpoint,
+}
 
 /// A contact face between blocks `a` and `b` (indices into the block list, a < b unless `a`
 /// is fixed and `b` free, see [`find_contacts`]).
@@ -76,18 +88,8 @@ pub fn find_contacts(
     if n < 2 {
         return Vec::new();
     }
-    let tolerance = if tolerance.is_finite() {
-        tolerance.max(0.0)
-    } else {
-        0.0
-    };
-    let max_gap = if max_gap.is_finite() {
-        max_gap.max(0.0)
-    } else {
-        0.0
-    };
-    let params = Params { tolerance, max_gap };
-    let margin = max_gap + tolerance;
+    let params = Params::new(tolerance, max_gap);
+    let margin = params.max_gap + params.tolerance;
 
     let boxes: Vec<(Vec3, Vec3)> = blocks
         .par_iter()
@@ -174,6 +176,50 @@ struct Scratch {
 struct Params {
     tolerance: f64,
     max_gap: f64,
+}
+
+impl Params {
+    /// Non-finite or negative settings count as 0.
+    fn new(tolerance: f64, max_gap: f64) -> Params {
+        let clean = |x: f64| if x.is_finite() { x.max(0.0) } else { 0.0 };
+        Params {
+            tolerance: clean(tolerance),
+            max_gap: clean(max_gap),
+        }
+    }
+}
+
+/// The contact faces [`find_contacts`] would return with the fixed flags `fixed`, from the
+/// faces `all` it returned with every block free (`fixed` all false, same tolerance and gap):
+/// pairs of two fixed blocks are left out, and a pair whose fixed block has the higher index
+/// is examined again from the fixed block's side (its reference faces), so the slope form
+/// searches its blocks once and still gives set-up exactly the faces of a search with the
+/// fixed flags. Sorted by (a, b, face_a, face_b).
+pub fn orient_to_fixed(
+    blocks: &[ConvexPolyhedron],
+    all: &[ContactFace],
+    fixed: &[bool],
+    tolerance: f64,
+    max_gap: f64,
+) -> Vec<ContactFace> {
+    let params = Params::new(tolerance, max_gap);
+    let mut scratch = Scratch::default();
+    let mut out = Vec::with_capacity(all.len());
+    let mut k = 0;
+    while k < all.len() {
+        let (a, b) = (all[k].a, all[k].b);
+        let end = k + all[k..].iter().take_while(|c| c.a == a && c.b == b).count();
+        if fixed[a] && fixed[b] {
+            // Never built.
+        } else if fixed[b] && !fixed[a] {
+            pair_contacts(blocks, b, a, &params, &mut scratch, &mut out);
+        } else {
+            out.extend_from_slice(&all[k..end]);
+        }
+        k = end;
+    }
+    out.par_sort_unstable_by_key(|c| (c.a, c.b, c.face_a, c.face_b));
+    out
 }
 
 /// A uniform grid over the bounding boxes of all blocks.

@@ -4,8 +4,8 @@
 //! tells, at set-up, when that difference decides a block's stability.
 
 use super::lumped::{lumped_points, LumpedPointGeom};
+use super::LpRule;
 use crate::geometry::Vec3;
-use crate::scene::LpRule;
 
 /// Where the line of action of a block's weight meets its (single) supporting face.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -22,6 +22,6 @@ pub mod v3;
 pub use integrate::free_rotor;
 pub use model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 pub use plan::{StepPlan, StrengthLoss};
-pub use setup::{build_from_blocks, build_model, build_model_taking_blocks, Built};
+pub use setup::{build_model, Built};
 pub use stepper::{StepMode, Stepper};
 pub use timestep::{frequency_bound, TimeStepBound};

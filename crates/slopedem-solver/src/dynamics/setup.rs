@@ -1,19 +1,20 @@
-//! Set-up: from a validated scene to the [`Model`] the step loop runs on. Geometry and mass
-//! properties, contact detection, lumped points, joint laws, the block order (free first),
-//! the contact order, the gather lists and the per-block damping matrices are all built here,
-//! once.
+//! Set-up: from an [`Assembly`] (the blocks and their contact faces, found once) to the
+//! [`Model`] the step loop runs on. Mass properties, lumped points, joint laws, the block
+//! order (free first), the contact order, the gather lists and the per-block damping matrices
+//! are all built here, once.
 
 use super::damping::DampingMatrices;
 use super::model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 use super::plan::{StepPlan, StrengthLoss};
 use super::v3;
-use crate::contact::{find_contacts, lumped::lumped_points};
-use crate::geometry::ConvexPolyhedron;
+use crate::assembly::{release_freed_memory, Assembly, Motion};
+use crate::contact::{lumped::lumped_points, ContactFace, LpRule};
+use crate::geometry::MassProperties;
 use crate::joint::JointLaw;
-use crate::scene::{block_polyhedron, BlockSpec, PairSpec, Scene, SceneError};
+use crate::scene::{Scene, SceneError};
+use crate::slope::GeneratedReport;
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
 use rayon::prelude::*;
-use std::borrow::Cow;
 use std::collections::HashMap;
 
 /// A built model and what the driver needs to report on it.
@@ -42,133 +43,175 @@ pub struct Built {
     /// Warnings found during set-up.
     pub warnings: Vec<String>,
     /// What the slope form generated (`diagnostics.generated`), when the scene used one.
-    pub generated: Option<serde_json::Value>,
+    pub generated: Option<GeneratedReport>,
+    /// The kinematic and limit-equilibrium check of a slope scene (`kinematics`), made from
+    /// the same assembly before set-up consumed it.
+    pub kinematics: Option<serde_json::Value>,
     /// Scene index of each model index (the inverse of `model_index`).
     pub order: Vec<usize>,
 }
 
-/// Builds the model of a validated scene (blocks given explicitly).
-pub fn build_model(scene: &Scene, mass_damping_dt: Option<f64>) -> Result<Built, SceneError> {
-    match (&scene.blocks, &scene.slope) {
-        (Some(b), _) => build_from_blocks(
-            scene,
-            Cow::Borrowed(b),
-            &scene.contacts.pairs,
-            mass_damping_dt,
-        ),
-        (None, Some(_)) => {
-            let (specs, mut pairs, generated, warnings) = crate::scene::slope::expand_slope(scene)?;
-            // The scene's own pairs (naming generated ids) override the generated joints.
-            pairs.extend(scene.contacts.pairs.iter().cloned());
-            let mut built = build_from_blocks(scene, Cow::Owned(specs), &pairs, mass_damping_dt)?;
-            let mut all = warnings;
-            all.append(&mut built.warnings);
-            built.warnings = all;
-            built.generated = Some(generated);
-            Ok(built)
-        }
-        (None, None) => Err(SceneError::invalid(
-            "blocks",
-            "missing: give blocks or slope",
-        )),
-    }
-}
-
-/// Builds the model of a validated scene whose block list the caller hands over: the list is
-/// taken out of `scene` (which keeps everything else) and released as soon as the polyhedra
-/// are built, so that it is not resident through contact detection and the run. For callers
-/// that own their scene (`slopedem bench grid`, [`crate::analysis::run_owned`]); the model is
-/// the same as [`build_model`]'s.
-pub fn build_model_taking_blocks(
-    scene: &mut Scene,
-    mass_damping_dt: Option<f64>,
-) -> Result<Built, SceneError> {
-    match scene.blocks.take() {
-        Some(b) => build_from_blocks(scene, Cow::Owned(b), &scene.contacts.pairs, mass_damping_dt),
-        None => build_model(scene, mass_damping_dt),
-    }
-}
-
-/// Builds the model from an explicit block list (the scene's, or one generated from a slope).
-/// An owned list is released once the polyhedra are built (only the ids are kept).
-/// `mass_damping_dt`: the time step, when known, for the mass-damping matrices (they are
-/// rebuilt by [`Built::set_time_step`] otherwise).
-pub fn build_from_blocks(
+/// Builds the model of an assembled scene: mass properties, the block order (free blocks
+/// first), the block states, the contacts in model order with their lumped points and joint
+/// laws, and the gather lists. The assembly is consumed: its polyhedra are dropped once the
+/// mass properties are known and its contact faces handed back while the lumped points are
+/// built, so set-up's peak memory is about the model itself. `mass_damping_dt`: the time
+/// step, when known, for the mass-damping matrices (they are rebuilt by
+/// [`Built::set_time_step`] otherwise).
+pub fn build_model(
     scene: &Scene,
-    specs: Cow<'_, [BlockSpec]>,
-    pairs: &[PairSpec],
+    assembly: Assembly,
     mass_damping_dt: Option<f64>,
 ) -> Result<Built, SceneError> {
-    let n = specs.len();
-    crate::memory::memtrace("set-up start");
-    let polys: Vec<ConvexPolyhedron> = specs
-        .par_iter()
-        .enumerate()
-        .map(|(i, b)| block_polyhedron(&format!("blocks[{i}]"), b))
-        .collect::<Result<_, _>>()?;
-    let fixed: Vec<bool> = specs.iter().map(|b| b.fixed).collect();
-    let density: Vec<f64> = specs
-        .iter()
-        .map(|b| scene.materials[&b.material].density)
-        .collect();
-    // Initial motion of the few blocks that have one, by scene index.
-    let motion: HashMap<usize, ([f64; 3], [f64; 3])> = specs
-        .iter()
-        .enumerate()
-        .filter(|(_, b)| b.velocity.is_some() || b.angular_velocity.is_some())
-        .map(|(i, b)| {
-            (
-                i,
-                (
-                    b.velocity.unwrap_or([0.0; 3]),
-                    b.angular_velocity.unwrap_or([0.0; 3]),
-                ),
-            )
-        })
-        .collect();
-    let ids: Vec<String> = match specs {
-        Cow::Borrowed(s) => s.iter().map(|b| b.id.clone()).collect(),
-        Cow::Owned(v) => {
-            let mut ids: Vec<String> = v.into_iter().map(|b| b.id).collect();
-            ids.shrink_to_fit();
-            release_freed_memory();
-            ids
-        }
-    };
-    crate::memory::memtrace("polyhedra built");
-
-    // Contact faces (scene indices), then LPs.
-    let mut faces = find_contacts(
-        &polys,
-        &fixed,
-        scene.contacts.tolerance,
-        scene.contacts.max_gap,
-    );
-    crate::memory::memtrace("contact faces found");
+    let Assembly {
+        polyhedra,
+        ids,
+        fixed,
+        density,
+        motion,
+        contacts: mut faces,
+        joints: mut face_joints,
+        slope,
+        mut warnings,
+    } = assembly;
     // After the search, so that the search's own buffers and the mass properties are never
     // resident together.
-    let props: Vec<_> = polys.par_iter().map(|p| p.mass_properties()).collect();
-    let rule = scene.contacts.lp_rule;
-    let refine = scene.contacts.lp_refine;
-    drop(polys);
+    let props: Vec<MassProperties> = polyhedra.par_iter().map(|p| p.mass_properties()).collect();
+    drop(polyhedra);
     release_freed_memory();
     crate::memory::memtrace("polyhedra dropped");
 
-    // Model order: free blocks first, each group in scene order.
-    let mut order: Vec<usize> = (0..n).filter(|&i| !fixed[i]).collect();
-    let n_free = order.len();
-    order.extend((0..n).filter(|&i| fixed[i]));
-    let mut model_index = vec![0usize; n];
-    for (m, &s) in order.iter().enumerate() {
-        model_index[s] = m;
-    }
+    let order = ModelOrder::new(&fixed);
+    let blocks = block_states(&order, &props, &density, &fixed, &motion);
+    support_warnings(&faces, &props, &fixed, &ids, scene, &mut warnings);
+    let length_scale = length_scale(&order, &props);
+    drop(props);
 
-    let mut warnings = Vec::new();
+    sort_for_locality(&mut faces, &mut face_joints, &order.model_index);
+    let joint_names: Vec<String> = scene.joints.keys().cloned().collect();
+    let mut lp = LpBuilder::new(scene, &faces, joint_names.len());
+    lp.build(
+        scene,
+        &joint_names,
+        &mut faces,
+        &mut face_joints,
+        &blocks,
+        &order.model_index,
+        &density,
+    );
+    crate::memory::memtrace("lumped points built, faces released");
+    let LpBuilder {
+        mut contacts,
+        mut lps,
+        joint_contacts,
+        joint_laws,
+        elastic0,
+        any_strength,
+        ..
+    } = lp;
+    let nc = contacts.a.len();
+    contacts.force = vec![[0.0; 3]; nc];
+    contacts.moment_a = vec![[0.0; 3]; nc];
+    contacts.moment_b = vec![[0.0; 3]; nc];
+    contacts.slipping = vec![0; nc];
+    contacts.elastic = vec![0.0; nc];
+    contacts.dissipated = vec![0.0; nc];
+    if !any_strength {
+        lps.cohesion.clear();
+        lps.tension.clear();
+    }
+    let mut blocks = blocks;
+    (blocks.gather_start, blocks.gather) = gather_lists(&contacts, blocks.n_free);
+    unused_joint_warnings(scene, &joint_names, &joint_contacts, nc, &mut warnings);
+    crate::memory::memtrace("gather lists built");
+
+    let zc = scene.control.damping.contact;
+    let plan = StepPlan {
+        rotation: scene.control.rotation,
+        cohesion: any_strength,
+        contact_damping: zc > 0.0,
+        mass_damping: scene.control.damping.mass > 0.0,
+        sliding_flags: true,
+        strength_loss: StrengthLoss::SlipOrOpen,
+    };
+    let joint_laws = joint_laws
+        .into_iter()
+        .enumerate()
+        .map(|(j, l)| {
+            l.unwrap_or_else(|| JointLaw::resolve(&scene.joints[&joint_names[j]], density[0]))
+        })
+        .collect();
+    let mut built = Built {
+        model: Model {
+            blocks,
+            contacts,
+            lps,
+            gravity: scene.gravity,
+            mass_damping: Vec::new(),
+        },
+        plan,
+        ids,
+        fixed,
+        model_index: order.model_index,
+        joint_names,
+        joint_contacts,
+        joint_laws,
+        initial_elastic_energy: elastic0,
+        length_scale,
+        warnings,
+        order: order.order,
+        generated: slope.map(|s| s.generated),
+        kinematics: None,
+    };
+    if let Some(dt) = mass_damping_dt {
+        built.set_time_step(scene.control.damping.mass, dt);
+    }
+    Ok(built)
+}
+
+/// The model's block order: free blocks first, each group in scene order.
+struct ModelOrder {
+    /// Scene index of each model index.
+    order: Vec<usize>,
+    /// Model index of each scene index.
+    model_index: Vec<usize>,
+    /// Free blocks.
+    n_free: usize,
+}
+
+impl ModelOrder {
+    fn new(fixed: &[bool]) -> ModelOrder {
+        let n = fixed.len();
+        let mut order: Vec<usize> = (0..n).filter(|&i| !fixed[i]).collect();
+        let n_free = order.len();
+        order.extend((0..n).filter(|&i| fixed[i]));
+        let mut model_index = vec![0usize; n];
+        for (m, &s) in order.iter().enumerate() {
+            model_index[s] = m;
+        }
+        ModelOrder {
+            order,
+            model_index,
+            n_free,
+        }
+    }
+}
+
+/// Mass, inertia in the principal frame, position and initial motion of every block, in
+/// model order.
+fn block_states(
+    order: &ModelOrder,
+    props: &[MassProperties],
+    density: &[f64],
+    fixed: &[bool],
+    motion: &HashMap<usize, Motion>,
+) -> BlockState {
+    let n_free = order.n_free;
     let mut blocks = BlockState {
         n_free,
         ..Default::default()
     };
-    for &s in &order {
+    for &s in &order.order {
         let p = &props[s];
         let rho = density[s];
         let m = rho * p.volume;
@@ -205,118 +248,179 @@ pub fn build_from_blocks(
     blocks.ang_mom_prev = vec![[0.0; 3]; n_free];
     blocks.kinetic = vec![0.0; n_free];
     blocks.sliding = vec![false; n_free];
+    blocks
+}
 
-    // Joints, by name, in a fixed order.
-    let joint_names: Vec<String> = scene.joints.keys().cloned().collect();
-    let joint_of: HashMap<&str, u32> = joint_names
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (s.as_str(), i as u32))
-        .collect();
-    let default_joint = joint_of[scene.contacts.joint.as_str()];
-    let id_index: HashMap<&str, usize> = if pairs.is_empty() {
-        HashMap::new()
-    } else {
-        ids.iter()
-            .enumerate()
-            .map(|(i, id)| (id.as_str(), i))
-            .collect()
-    };
-    let mut pair_joint: HashMap<(usize, usize), u32> = HashMap::new();
-    for (k, p) in pairs.iter().enumerate() {
-        let (Some(&a), Some(&b)) = (id_index.get(p.a.as_str()), id_index.get(p.b.as_str())) else {
-            return Err(SceneError::invalid(
-                format!("contacts.pairs[{k}]"),
-                "names a block that does not exist",
-            ));
-        };
-        pair_joint.insert((a.min(b), a.max(b)), joint_of[p.joint.as_str()]);
-    }
-
-    drop(id_index);
-    support_warnings(&faces, &props, &fixed, &ids, scene, &mut warnings);
-    let free_vol: f64 = order[..n_free].iter().map(|&s| props[s].volume).sum();
-    let length_scale = if n_free > 0 {
+/// A length scale of the blocks: the cube root of the mean free-block volume, m (1 without
+/// free blocks).
+fn length_scale(order: &ModelOrder, props: &[MassProperties]) -> f64 {
+    let n_free = order.n_free;
+    let free_vol: f64 = order.order[..n_free].iter().map(|&s| props[s].volume).sum();
+    if n_free > 0 {
         (free_vol / n_free as f64).cbrt()
     } else {
         1.0
-    };
-    drop(props);
+    }
+}
 
-    // Contact order for locality: by the smaller model index of the two blocks, then the
-    // other, then the faces (find_contacts gives each pair one orientation, so this is its
-    // order within a pair). Sorted in place and reversed, so that the faces are consumed
-    // from the end and their memory handed back while the model grows.
-    faces.par_sort_unstable_by_key(|f| {
+/// Contact order for locality: by the smaller model index of the two blocks, then the other,
+/// then the faces (find_contacts gives each pair one orientation, so this is its order
+/// within a pair), with each face's joint kept beside it. Reversed, so that the faces are
+/// consumed from the end and their memory handed back while the model grows.
+fn sort_for_locality(faces: &mut [ContactFace], joints: &mut [u32], model_index: &[usize]) {
+    let key = |f: &ContactFace| {
         let (ma, mb) = (model_index[f.a], model_index[f.b]);
         (ma.min(mb), ma.max(mb), f.face_a, f.face_b)
-    });
-    faces.reverse();
-
-    let zc = scene.control.damping.contact;
-    let mut contacts = Contacts::default();
-    let mut lps = LumpedPoints::default();
-    let mut joint_contacts = vec![0usize; joint_names.len()];
-    let mut joint_laws: Vec<Option<JointLaw>> = vec![None; joint_names.len()];
-    let mut elastic0 = 0.0;
-    let mut any_strength = false;
-    contacts.lp_start.push(0);
-    // Reserve exactly (growth by doubling would hold up to twice the LP arrays at once).
-    let per_triangle = if rule == crate::scene::LpRule::TriangleCentroid {
-        4usize.pow(refine)
-    } else {
-        1
     };
-    let total: usize = faces
-        .iter()
-        .map(|f| (f.polygon.len() * per_triangle).div_ceil(LANES) * LANES)
-        .sum();
-    let strength = any_strength_possible(scene);
-    lps.reserve(total, strength, zc > 0.0);
-    let nc_total = faces.len();
-    contacts.reserve(nc_total);
-    let mut consumed = 0usize;
-    while let Some(f) = faces.pop() {
-        consumed += 1;
-        if consumed.is_multiple_of(FACE_BATCH) {
-            faces.shrink_to_fit();
-            release_freed_memory();
+    let mut perm: Vec<u32> = (0..faces.len() as u32).collect();
+    perm.par_sort_unstable_by_key(|&k| key(&faces[k as usize]));
+    perm.reverse();
+    // Apply the permutation in place (position i takes face perm[i]), cycle by cycle.
+    for start in 0..perm.len() {
+        if perm[start] as usize == start {
+            continue;
         }
-        let (sa, sb) = (f.a, f.b);
-        let (ma, mb) = (model_index[sa], model_index[sb]);
-        let j = *pair_joint
-            .get(&(sa.min(sb), sa.max(sb)))
-            .unwrap_or(&default_joint);
-        let spec = &scene.joints[&joint_names[j as usize]];
-        let law = JointLaw::resolve(spec, 0.5 * (density[sa] + density[sb]));
-        if joint_laws[j as usize].is_none() {
-            joint_laws[j as usize] = Some(law);
+        let mut i = start;
+        loop {
+            let from = perm[i] as usize;
+            perm[i] = i as u32;
+            if from == start {
+                break;
+            }
+            faces.swap(i, from);
+            joints.swap(i, from);
+            i = from;
         }
-        joint_contacts[j as usize] += 1;
-        any_strength |= law.cohesion > 0.0 || law.tensile_strength > 0.0;
+    }
+}
+
+/// Contacts, lumped points and joint bookkeeping, built face by face.
+struct LpBuilder {
+    contacts: Contacts,
+    lps: LumpedPoints,
+    /// Contact faces per joint.
+    joint_contacts: Vec<usize>,
+    /// Law of each joint, at the density of its first contact.
+    joint_laws: Vec<Option<JointLaw>>,
+    /// Elastic energy stored in initial overlaps, J.
+    elastic0: f64,
+    /// Whether any contact has cohesion or tensile strength.
+    any_strength: bool,
+    /// Whether the LPs keep cohesion and tension (some joint may have strength).
+    strength: bool,
+    /// Contact damping ratio ζc.
+    zc: f64,
+}
+
+impl LpBuilder {
+    /// Reserves exactly the model's contacts and LPs (growth by doubling would hold up to
+    /// twice the LP arrays at once).
+    fn new(scene: &Scene, faces: &[ContactFace], n_joints: usize) -> LpBuilder {
+        let zc = scene.control.damping.contact;
+        let (rule, refine) = (scene.contacts.lp_rule, scene.contacts.lp_refine);
+        let per_triangle = if rule == LpRule::TriangleCentroid {
+            4usize.pow(refine)
+        } else {
+            1
+        };
+        let total: usize = faces
+            .iter()
+            .map(|f| (f.polygon.len() * per_triangle).div_ceil(LANES) * LANES)
+            .sum();
+        let strength = any_strength_possible(scene);
+        let mut contacts = Contacts::default();
+        let mut lps = LumpedPoints::default();
+        contacts.lp_start.push(0);
+        lps.reserve(total, strength, zc > 0.0);
+        contacts.reserve(faces.len());
+        LpBuilder {
+            contacts,
+            lps,
+            joint_contacts: vec![0; n_joints],
+            joint_laws: vec![None; n_joints],
+            elastic0: 0.0,
+            any_strength: false,
+            strength,
+            zc,
+        }
+    }
+
+    /// Turns every face (consumed from the end, its memory handed back in batches) into a
+    /// contact and its lumped points.
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        &mut self,
+        scene: &Scene,
+        joint_names: &[String],
+        faces: &mut Vec<ContactFace>,
+        joints: &mut Vec<u32>,
+        blocks: &BlockState,
+        model_index: &[usize],
+        density: &[f64],
+    ) {
+        let mut consumed = 0usize;
+        while let (Some(f), Some(j)) = (faces.pop(), joints.pop()) {
+            consumed += 1;
+            if consumed.is_multiple_of(FACE_BATCH) {
+                faces.shrink_to_fit();
+                joints.shrink_to_fit();
+                release_freed_memory();
+            }
+            let spec = &scene.joints[&joint_names[j as usize]];
+            let law = JointLaw::resolve(spec, 0.5 * (density[f.a] + density[f.b]));
+            if self.joint_laws[j as usize].is_none() {
+                self.joint_laws[j as usize] = Some(law);
+            }
+            self.joint_contacts[j as usize] += 1;
+            self.any_strength |= law.cohesion > 0.0 || law.tensile_strength > 0.0;
+            let (ma, mb) = (model_index[f.a], model_index[f.b]);
+            self.push_contact(&f, j, &law, ma, mb, blocks);
+            let m_eff = reduced_mass(blocks, ma, mb);
+            self.push_lps(scene, &f, &law, ma, m_eff, blocks);
+        }
+    }
+
+    /// The contact of face `f` between model blocks `ma` and `mb`.
+    fn push_contact(
+        &mut self,
+        f: &ContactFace,
+        j: u32,
+        law: &JointLaw,
+        ma: usize,
+        mb: usize,
+        blocks: &BlockState,
+    ) {
+        let c = &mut self.contacts;
         let n = [f.normal.x, f.normal.y, f.normal.z];
-        contacts.a.push(ma as u32);
-        contacts.b.push(mb as u32);
-        contacts.normal.push(n);
+        c.a.push(ma as u32);
+        c.b.push(mb as u32);
+        c.normal.push(n);
         // b's material point of an LP at p (on a's face) is p + n·gap.
-        contacts.arm_b.push(v3::add(
+        c.arm_b.push(v3::add(
             v3::sub(blocks.pos[ma], blocks.pos[mb]),
             v3::scale(n, f.gap),
         ));
-        contacts.kn.push(law.kn);
-        contacts.ks.push(law.ks);
-        contacts.tan_phi.push(law.tan_phi);
-        contacts.loaded_gap.push(1e-9 * f.area.sqrt());
-        contacts.joint.push(j);
-        let m_eff = match (ma < n_free, mb < n_free) {
-            (true, true) => {
-                let (m1, m2) = (blocks.mass[ma], blocks.mass[mb]);
-                m1 * m2 / (m1 + m2)
-            }
-            (true, false) => blocks.mass[ma],
-            (false, true) => blocks.mass[mb],
-            (false, false) => unreachable!("fixed-fixed contacts are never built"),
-        };
+        c.kn.push(law.kn);
+        c.ks.push(law.ks);
+        c.tan_phi.push(law.tan_phi);
+        c.loaded_gap.push(1e-9 * f.area.sqrt());
+        c.joint.push(j);
+    }
+
+    /// The lumped points of face `f` (on model block `ma`), padded to whole lane groups with
+    /// inert points.
+    fn push_lps(
+        &mut self,
+        scene: &Scene,
+        f: &ContactFace,
+        law: &JointLaw,
+        ma: usize,
+        m_eff: f64,
+        blocks: &BlockState,
+    ) {
+        let (strength, zc) = (self.strength, self.zc);
+        let lps = &mut self.lps;
+        let (rule, refine) = (scene.contacts.lp_rule, scene.contacts.lp_refine);
         for g in &lumped_points(&f.polygon, rule, refine) {
             let p = [g.position.x, g.position.y, g.position.z];
             let (kn, ks) = (law.kn * g.area, law.ks * g.area);
@@ -335,10 +439,9 @@ pub fn build_from_blocks(
             }
             lps.n_real += 1;
             if f.gap < 0.0 {
-                elastic0 += 0.5 * kn * f.gap * f.gap;
+                self.elastic0 += 0.5 * kn * f.gap * f.gap;
             }
         }
-        // Pad to whole lane groups with inert points.
         while lps.len() % LANES != 0 {
             lps.push([0.0; 3], 0.0);
             if strength {
@@ -350,22 +453,29 @@ pub fn build_from_blocks(
                 lps.cs.push(0.0);
             }
         }
-        contacts.lp_start.push(lps.len() as u32);
+        self.contacts.lp_start.push(lps.len() as u32);
     }
-    crate::memory::memtrace("lumped points built, faces released");
-    let nc = contacts.a.len();
-    contacts.force = vec![[0.0; 3]; nc];
-    contacts.moment_a = vec![[0.0; 3]; nc];
-    contacts.moment_b = vec![[0.0; 3]; nc];
-    contacts.slipping = vec![0; nc];
-    contacts.elastic = vec![0.0; nc];
-    contacts.dissipated = vec![0.0; nc];
-    if !any_strength {
-        lps.cohesion.clear();
-        lps.tension.clear();
-    }
+}
 
-    // Gather lists: each free block's contacts in contact order.
+/// The mass a contact between model blocks `ma` and `mb` damps: their reduced mass, or the
+/// free one's, kg.
+fn reduced_mass(blocks: &BlockState, ma: usize, mb: usize) -> f64 {
+    let n_free = blocks.n_free;
+    match (ma < n_free, mb < n_free) {
+        (true, true) => {
+            let (m1, m2) = (blocks.mass[ma], blocks.mass[mb]);
+            m1 * m2 / (m1 + m2)
+        }
+        (true, false) => blocks.mass[ma],
+        (false, true) => blocks.mass[mb],
+        (false, false) => unreachable!("fixed-fixed contacts are never built"),
+    }
+}
+
+/// Gather lists: each free block's contacts in contact order (`2·contact + side`), with the
+/// start of each block's list.
+fn gather_lists(contacts: &Contacts, n_free: usize) -> (Vec<u32>, Vec<u32>) {
+    let nc = contacts.a.len();
     let mut counts = vec![0u32; n_free + 1];
     for c in 0..nc {
         for s in [contacts.a[c] as usize, contacts.b[c] as usize] {
@@ -390,9 +500,17 @@ pub fn build_from_blocks(
             }
         }
     }
-    blocks.gather_start = counts;
-    blocks.gather = gather;
+    (counts, gather)
+}
 
+/// Warns of named joints no contact uses, and of a scene without contacts.
+fn unused_joint_warnings(
+    scene: &Scene,
+    joint_names: &[String],
+    joint_contacts: &[usize],
+    nc: usize,
+    warnings: &mut Vec<String>,
+) {
     for (j, name) in joint_names.iter().enumerate() {
         if joint_contacts[j] == 0
             && (name != &scene.contacts.joint || nc > 0)
@@ -406,48 +524,6 @@ pub fn build_from_blocks(
     if nc == 0 {
         warnings.push("no contact faces were found: every free block moves freely".into());
     }
-
-    crate::memory::memtrace("gather lists built");
-    let plan = StepPlan {
-        rotation: scene.control.rotation,
-        cohesion: any_strength,
-        contact_damping: zc > 0.0,
-        mass_damping: scene.control.damping.mass > 0.0,
-        sliding_flags: true,
-        strength_loss: StrengthLoss::SlipOrOpen,
-    };
-    let joint_laws = joint_laws
-        .into_iter()
-        .enumerate()
-        .map(|(j, l)| {
-            l.unwrap_or_else(|| JointLaw::resolve(&scene.joints[&joint_names[j]], density[0]))
-        })
-        .collect();
-    let mut built = Built {
-        model: Model {
-            blocks,
-            contacts,
-            lps,
-            gravity: scene.gravity,
-            mass_damping: Vec::new(),
-        },
-        plan,
-        ids,
-        fixed,
-        model_index,
-        joint_names,
-        joint_contacts,
-        joint_laws,
-        initial_elastic_energy: elastic0,
-        length_scale,
-        warnings,
-        order,
-        generated: None,
-    };
-    if let Some(dt) = mass_damping_dt {
-        built.set_time_step(scene.control.damping.mass, dt);
-    }
-    Ok(built)
 }
 
 impl Built {
@@ -534,8 +610,8 @@ fn set_up_inertia(b: &BlockState, s: usize) -> Matrix3<f64> {
 /// Warns where a free block resting on a single face would stand on moments but its lumped
 /// points put its weight outside their support (see [`crate::contact::support`]).
 fn support_warnings(
-    faces: &[crate::contact::ContactFace],
-    props: &[crate::geometry::MassProperties],
+    faces: &[ContactFace],
+    props: &[MassProperties],
     fixed: &[bool],
     ids: &[String],
     scene: &Scene,
@@ -618,16 +694,4 @@ fn middle_axis(m: [f64; 3]) -> u8 {
     let mut idx = [0usize, 1, 2];
     idx.sort_by(|&a, &b| m[a].total_cmp(&m[b]));
     idx[1] as u8
-}
-
-/// Hands the heap pages freed with the polyhedra (a million small allocations for a 100³
-/// grid, ~1 GB) back to the operating system before the model's large arrays are touched, so
-/// that the set-up's peak memory is the contact faces plus the model, not plus that garbage.
-/// glibc keeps freed small chunks resident otherwise; other allocators need nothing.
-fn release_freed_memory() {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: malloc_trim only returns free pages of the allocator's own heap.
-    unsafe {
-        libc::malloc_trim(0);
-    }
 }

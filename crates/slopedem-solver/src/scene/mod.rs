@@ -5,9 +5,10 @@
 //! every value, returning the first problem as a [`SceneError`] that names the JSON path.
 
 mod error;
-pub mod slope;
+
 mod validate;
 
+pub use crate::contact::LpRule;
 pub use error::{SceneError, SceneErrorKind};
 pub use validate::{block_polyhedron, MAX_LP_REFINE};
 
@@ -179,17 +180,6 @@ pub struct PolyhedronSpec {
     pub vertices: Vec<[f64; 3]>,
     /// Faces as lists of vertex indices.
     pub faces: Vec<Vec<usize>>,
-}
-
-/// How lumped points are placed on a contact polygon (contract, "Lumped points").
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum LpRule {
-    /// LP i at the centroid of triangle (C, Pi, Pi+1), carrying its area (NURBM, the default).
-    #[default]
-    TriangleCentroid,
-    /// LP i at the midpoint of C–Pi, carrying the polygon's share nearest to Pi (BPEC).
-    CornerMidpoint,
 }
 
 /// `contacts`: contact detection and discretisation settings.
