@@ -338,7 +338,7 @@ async fn slope_scenes_run_through_the_service_with_kinematics_and_fos() {
     let result = c.get("/v1/jobs/{id}/result", &[&id], "").await;
     let doc: ResultDoc = serde_json::from_str(&result.text).expect("a result document");
     let generated = doc.diagnostics.generated.as_ref().expect("generated");
-    let n = generated["blocks"].as_u64().unwrap() as usize;
+    let n = generated.blocks;
     assert!(n >= 10_000, "{n} blocks");
     assert_eq!(doc.steps, 50);
     let blocks = c.get("/v1/jobs/{id}/blocks", &[&id], "").await;

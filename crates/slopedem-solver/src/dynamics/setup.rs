@@ -272,6 +272,12 @@ fn sort_for_locality(faces: &mut [ContactFace], joints: &mut [u32], model_index:
         let (ma, mb) = (model_index[f.a], model_index[f.b]);
         (ma.min(mb), ma.max(mb), f.face_a, f.face_b)
     };
+    if joints.windows(2).all(|w| w[0] == w[1]) {
+        // One joint for every face (a scene without pairs): nothing to carry along.
+        faces.par_sort_unstable_by_key(key);
+        faces.reverse();
+        return;
+    }
     let mut perm: Vec<u32> = (0..faces.len() as u32).collect();
     perm.par_sort_unstable_by_key(|&k| key(&faces[k as usize]));
     perm.reverse();
@@ -442,7 +448,7 @@ impl LpBuilder {
                 self.elastic0 += 0.5 * kn * f.gap * f.gap;
             }
         }
-        while lps.len() % LANES != 0 {
+        while !lps.len().is_multiple_of(LANES) {
             lps.push([0.0; 3], 0.0);
             if strength {
                 lps.cohesion.push(0.0);

@@ -120,8 +120,6 @@ pub(super) fn retag_coincident(p: &mut Piece, plane: &Plane, eps: f64, tag: Tag)
     }
 }
 
-/// Merges piece `a` into `b` across their shared faces `fa`, `fb` if the union is convex:
-
 /// What every cutting step needs: the slope's frame, the domain (slope frame, m), the
 /// geometric tolerance (m) and the block limit.
 pub(super) struct Cutting {

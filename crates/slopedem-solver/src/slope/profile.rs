@@ -105,11 +105,10 @@ pub fn dip_normal(dip: f64, dd: f64) -> Vec3 {
     Vec3::new(a.sin() * d.sin(), a.cos() * d.sin(), d.cos())
 }
 
+/// A point as `(x, y, z)` with two decimals, for warnings.
 pub(super) fn fmt_point(p: Vec3) -> String {
     format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z)
 }
-
-/// The profile over [x0, x1]: interpolated at the ends (level beyond the given points),
 
 /// The profile over [x0, x1]: interpolated at the ends (level beyond the given points),
 /// with collinear points removed.
