@@ -589,10 +589,12 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
         }
         // Markland's tests: which joint orientations can slide or topple against the faces.
         if let Some(p) = expect.get("kinematics_possible").and_then(Value::as_object) {
-            let k = r
-                .kinematics
-                .as_ref()
-                .unwrap_or_else(|| panic!("{name}: the result has no kinematics"));
+            let k = serde_json::to_value(
+                r.kinematics
+                    .as_ref()
+                    .unwrap_or_else(|| panic!("{name}: the result has no kinematics")),
+            )
+            .unwrap();
             for (mode, want) in p {
                 assert_eq!(
                     &k["possible"][mode], want,

@@ -4,12 +4,17 @@
 
 use crate::physics::run_value;
 use serde_json::{json, Value};
-use slopedem_solver::analysis::kinematics::kinematics;
+use slopedem_solver::analysis::kinematics;
 use slopedem_solver::result::{BlockResult, ResultDoc};
 use slopedem_solver::scene::parse_scene;
 
 const G: f64 = 9.81;
 const RHO: f64 = 2600.0;
+
+/// The kinematic report of a scene, as JSON.
+fn kinematics(scene: &slopedem_solver::scene::Scene) -> Option<Value> {
+    kinematics::kinematics(scene).map(|k| serde_json::to_value(k).expect("serialises"))
+}
 
 fn tan(deg: f64) -> f64 {
     deg.to_radians().tan()
@@ -262,12 +267,14 @@ fn planar_block_strength_reduction_factor_is_the_limit_equilibrium_factor() {
     assert_eq!(r.fos.as_ref().unwrap().mechanism.len(), 1);
     // The result's kinematic report: the limit equilibrium of the generated block is the
     // same formula, and the two factors agree, so no warning compares them.
-    let k = r
-        .kinematics
-        .as_ref()
-        .expect("kinematics beside fos in the result");
+    let k = serde_json::to_value(
+        r.kinematics
+            .as_ref()
+            .expect("kinematics beside fos in the result"),
+    )
+    .unwrap();
     assert_eq!(
-        *k,
+        k,
         kinematics(&parse_scene(&v.to_string()).unwrap()).unwrap()
     );
     assert!(
@@ -329,10 +336,12 @@ fn wedge_strength_reduction_factor_is_hoek_bray_and_it_slides_along_the_intersec
     assert!(norm(w.displacement) > 0.005);
     assert!(off < 2.0, "{off} deg off the line of intersection");
     // The result's kinematic report finds the same wedge with the same factor.
-    let k = r
-        .kinematics
-        .as_ref()
-        .expect("kinematics beside fos in the result");
+    let k = serde_json::to_value(
+        r.kinematics
+            .as_ref()
+            .expect("kinematics beside fos in the result"),
+    )
+    .unwrap();
     let blk = &k["blocks"][0];
     assert_eq!(blk["mode"], "wedge");
     assert_eq!(blk["blocks"][0], json!(w.id));

@@ -73,7 +73,10 @@ pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
         let (kinematics_seconds, removable) = if args.kinematics {
             let t2 = Instant::now();
             let k = kinematics::report(&scene, &assembly);
-            let removable = k.as_ref().and_then(|k| k["summary"]["removable"].as_u64());
+            let removable = k
+                .as_ref()
+                .and_then(|k| k.summary.as_ref())
+                .map(|s| s.removable);
             (Some(t2.elapsed().as_secs_f64()), removable)
         } else {
             (None, None)

@@ -219,7 +219,7 @@ pub struct ResultDoc {
     /// Kinematic (Markland) and limit-equilibrium (Hoek–Bray) check, for scenes in the slope
     /// form; the fields are described in [`crate::analysis::kinematics`] and docs/slope-form.md.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub kinematics: Option<serde_json::Value>,
+    pub kinematics: Option<crate::analysis::kinematics::KinematicsReport>,
 }
 
 impl ResultDoc {

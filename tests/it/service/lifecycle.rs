@@ -322,9 +322,17 @@ async fn slope_scenes_run_through_the_service_with_kinematics_and_fos() {
     assert_eq!(f.factor.to_bits(), e.factor.to_bits());
     assert!(f.factor > 1.0);
     assert_eq!(doc.kinematics, expected.kinematics);
-    let le = doc.kinematics.as_ref().expect("kinematics")["summary"]["min_factor"]["factor"]
-        .as_f64()
-        .unwrap();
+    let le = doc
+        .kinematics
+        .as_ref()
+        .expect("kinematics")
+        .summary
+        .as_ref()
+        .unwrap()
+        .min_factor
+        .as_ref()
+        .unwrap()
+        .factor;
     assert!((f.factor - le).abs() < 0.01 * le, "{} vs {le}", f.factor);
 
     // A 10,000-block slope: generated, set up and stepped by a worker; every block listed.

@@ -1,6 +1,7 @@
 //! One dynamic run: set-up, time step, the step loop with its records, sliding flags, stop
 //! criteria (seed eq. 24, 25) and divergence checks, and the result document.
 
+use super::kinematics::KinematicsReport;
 use super::{Control, Observer, Progress, RunError, RunOptions};
 use crate::assembly::Assembly;
 use crate::dynamics::{frequency_bound, v3, Built, Model, StepMode, Stepper, TimeStepBound};
@@ -94,6 +95,9 @@ pub struct Prepared {
     pub warnings: Vec<String>,
     /// Set-up wall time, s.
     pub setup_seconds: f64,
+    /// The kinematic and limit-equilibrium check of a slope scene, made from the same
+    /// assembly before set-up consumed it.
+    pub kinematics: Option<KinematicsReport>,
 }
 
 /// Builds the model of `scene` and chooses its time step (contract "Control").
@@ -116,9 +120,10 @@ pub fn prepare_taking_blocks(scene: &mut Scene) -> Result<Prepared, RunError> {
 /// assembly first (the same blocks and contact faces), then set-up consumes it.
 fn set_up(scene: &Scene, assembly: Assembly, t0: Instant) -> Result<Prepared, RunError> {
     let kinematics = super::kinematics::report(scene, &assembly);
-    let mut built = crate::dynamics::build_model(scene, assembly, None)?;
-    built.kinematics = kinematics;
-    choose_time_step(scene, built, t0)
+    let built = crate::dynamics::build_model(scene, assembly, None)?;
+    let mut p = choose_time_step(scene, built, t0)?;
+    p.kinematics = kinematics;
+    Ok(p)
 }
 
 /// The time step of a built scene (contract "Control"), with its warnings.
@@ -165,6 +170,7 @@ fn choose_time_step(scene: &Scene, mut built: Built, t0: Instant) -> Result<Prep
         dt,
         warnings,
         setup_seconds: t0.elapsed().as_secs_f64(),
+        kinematics: None,
     })
 }
 
@@ -211,7 +217,7 @@ fn run_prepared(
         t0,
     )?;
     let wall_seconds = t0.elapsed().as_secs_f64();
-    Ok(result_document(
+    let mut doc = result_document(
         scene,
         run,
         &p.bound,
@@ -219,7 +225,9 @@ fn run_prepared(
         p.warnings,
         p.setup_seconds,
         wall_seconds,
-    ))
+    );
+    doc.kinematics = p.kinematics;
+    Ok(doc)
 }
 
 /// The step loop proper. `stage` tags observer calls and, for strength-reduction trials,
@@ -708,6 +716,6 @@ pub fn result_document(
         joints,
         diagnostics,
         fos: None,
-        kinematics: built.kinematics.clone(),
+        kinematics: None,
     }
 }

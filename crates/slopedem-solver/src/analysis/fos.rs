@@ -84,6 +84,7 @@ pub fn run_fos(
     p.built.plan.strength_loss = StrengthLoss::Never;
     let (bound, dt, setup_seconds) = (p.bound, p.dt, p.setup_seconds);
     warnings.extend(p.warnings);
+    let kinematics = p.kinematics.take();
 
     // 1. Equilibrium at full strength, judged like a trial at F = 1 (the kinetic energy of
     // every block, flagged or not, must die out): with E'k alone a scene whose only free block
@@ -282,6 +283,7 @@ pub fn run_fos(
     };
     let wall = t0.elapsed().as_secs_f64();
     let mut doc = result_document(&sc, shown, &bound, dt, warnings, setup_seconds, wall);
+    doc.kinematics = kinematics;
     doc.fos = Some(FosReport {
         factor,
         bracket: [lo, hi],

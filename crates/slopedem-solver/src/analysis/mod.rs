@@ -151,28 +151,25 @@ fn attach_kinematics(doc: &mut ResultDoc) {
     let Some(k) = doc.kinematics.take() else {
         return;
     };
-    if let Some(e) = k.get("error").and_then(|e| e.as_str()) {
+    if let Some(e) = &k.error {
         doc.diagnostics
             .warnings
             .push(format!("kinematics: no limit-equilibrium check ({e})"));
     }
-    let le = &k["summary"]["min_factor"];
+    let le = k.summary.as_ref().and_then(|s| s.min_factor.as_ref());
     // Only a bracketed factor is compared: at either end of the search range it is a bound.
     let bracketed = doc.fos.as_ref().filter(|f| f.bracket[0] < f.bracket[1]);
-    if let (Some(f), Some(le_f)) = (bracketed, le["factor"].as_f64()) {
+    if let (Some(f), Some(le)) = (bracketed, le) {
+        let le_f = le.factor;
         // Relative to the limit-equilibrium factor; a falling body (0) against the larger.
         let base = if le_f > 0.0 { le_f } else { f.factor.abs() };
         let gap = (f.factor - le_f).abs() / base.max(1e-12);
         if gap > FOS_LE_DISAGREEMENT {
-            let blocks: Vec<&str> = le["blocks"]
-                .as_array()
-                .map(|b| b.iter().filter_map(|x| x.as_str()).collect())
-                .unwrap_or_default();
             doc.diagnostics.warnings.push(format!(
                 "fos: strength reduction gives {:.3} but limit equilibrium gives {le_f:.3} ({} of block(s) {}), {:.1}% apart: the strength-reduction factor covers the whole slope and progressive or multi-block mechanisms, limit equilibrium one removable body with its neighbours fixed",
                 f.factor,
-                le["mode"].as_str().unwrap_or("?"),
-                blocks.join(", "),
+                le.mode,
+                le.blocks.join(", "),
                 100.0 * gap
             ));
         }
@@ -240,9 +237,12 @@ mod tests {
         let scene = planar_slope("fos");
         let mut doc = run(&scene, &RunOptions::default(), &mut NoObserver).expect("run");
         let k = doc.kinematics.clone().expect("kinematics");
-        let le = k["summary"]["min_factor"]["factor"]
-            .as_f64()
-            .expect("a removable block");
+        let le = k
+            .summary
+            .as_ref()
+            .and_then(|s| s.min_factor.as_ref())
+            .expect("a removable block")
+            .factor;
         let f = doc.fos.as_ref().expect("fos").factor;
         let compared = |d: &ResultDoc| {
             d.diagnostics

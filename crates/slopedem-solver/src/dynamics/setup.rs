@@ -44,9 +44,6 @@ pub struct Built {
     pub warnings: Vec<String>,
     /// What the slope form generated (`diagnostics.generated`), when the scene used one.
     pub generated: Option<GeneratedReport>,
-    /// The kinematic and limit-equilibrium check of a slope scene (`kinematics`), made from
-    /// the same assembly before set-up consumed it.
-    pub kinematics: Option<serde_json::Value>,
     /// Scene index of each model index (the inverse of `model_index`).
     pub order: Vec<usize>,
 }
@@ -161,7 +158,6 @@ pub fn build_model(
         warnings,
         order: order.order,
         generated: slope.map(|s| s.generated),
-        kinematics: None,
     };
     if let Some(dt) = mass_damping_dt {
         built.set_time_step(scene.control.damping.mass, dt);

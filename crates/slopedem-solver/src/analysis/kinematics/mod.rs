@@ -64,8 +64,13 @@
 use crate::assembly::Assembly;
 use crate::geometry::Vec3;
 use crate::scene::Scene;
-use crate::slope::{dip_normal, profile_segments, FaceSource, JointFace};
-use serde_json::{json, Value};
+use crate::slope::{dip_normal, profile_segments, FaceSource, JointFace, ProfileSegment};
+
+mod report;
+pub use report::{
+    BodyReport, Direction, FaceReport, KinematicsReport, LateralLimits, MinFactor, PlanarEntry,
+    PlaneReport, Possible, Summary, Surface, TopplingEntry, WedgeEntry,
+};
 
 /// Planar sliding: the plane's dip direction within this of the face's, degrees.
 pub const PLANAR_LATERAL_LIMIT_DEG: f64 = 20.0;
@@ -82,7 +87,7 @@ const ORIENTATION_TOLERANCE_DEG: f64 = 1e-6;
 /// The kinematic and limit-equilibrium report of a slope scene (module doc), or `None` when
 /// the scene has no `slope`. Cuts the slope itself; a run uses [`report`] on the assembly
 /// it already has.
-pub fn kinematics(scene: &Scene) -> Option<Value> {
+pub fn kinematics(scene: &Scene) -> Option<KinematicsReport> {
     scene.slope.as_ref()?;
     match crate::slope::generate(scene) {
         Ok(assembly) => report(scene, &assembly),
@@ -92,114 +97,140 @@ pub fn kinematics(scene: &Scene) -> Option<Value> {
 
 /// The kinematic and limit-equilibrium report (module doc) of a slope scene's assembly (as
 /// [`crate::slope::generate`] made it), or `None` when the assembly is not of a slope form.
-pub fn report(scene: &Scene, assembly: &Assembly) -> Option<Value> {
+pub fn report(scene: &Scene, assembly: &Assembly) -> Option<KinematicsReport> {
     assembly.slope.as_ref()?;
-    let out = markland(scene)?;
+    let m = markland(scene)?;
     Some(with_limit_equilibrium(
-        out,
+        m,
         limit_equilibrium(scene, assembly),
     ))
 }
 
-/// The report's `blocks` and `summary`, or its `error`.
-fn with_limit_equilibrium(mut out: Value, le: Result<(Value, Value), String>) -> Value {
-    match le {
-        Ok((blocks, summary)) => {
-            out["blocks"] = blocks;
-            out["summary"] = summary;
-        }
-        Err(e) => {
-            out["blocks"] = json!([]);
-            out["summary"] = Value::Null;
-            out["error"] = json!(e);
-        }
-    }
-    out
+/// Markland's tests: the report without its limit equilibrium.
+struct Markland {
+    faces: Vec<FaceReport>,
+    planes: Vec<PlaneReport>,
+    planar: Vec<PlanarEntry>,
+    wedge: Vec<WedgeEntry>,
+    toppling: Vec<TopplingEntry>,
+    possible: Possible,
 }
 
-/// Markland's tests of every joint orientation against every face orientation: the report
-/// without its limit equilibrium.
-fn markland(scene: &Scene) -> Option<Value> {
+/// The whole report: Markland's tests and the limit equilibrium's `blocks` and `summary`, or
+/// its `error`.
+fn with_limit_equilibrium(
+    m: Markland,
+    le: Result<(Vec<BodyReport>, Summary), String>,
+) -> KinematicsReport {
+    let (blocks, summary, error) = match le {
+        Ok((blocks, summary)) => (blocks, Some(summary), None),
+        Err(e) => (Vec::new(), None, Some(e)),
+    };
+    KinematicsReport {
+        blocks,
+        error,
+        faces: m.faces,
+        lateral_limits_deg: LateralLimits {
+            planar: PLANAR_LATERAL_LIMIT_DEG,
+            toppling: TOPPLING_LATERAL_LIMIT_DEG,
+        },
+        planar: m.planar,
+        planes: m.planes,
+        possible: m.possible,
+        summary,
+        toppling: m.toppling,
+        wedge: m.wedge,
+    }
+}
+
+/// A face orientation shared by one or more profile segments (benches are tested once).
+struct FaceOrientation {
+    dip_deg: f64,
+    dip_direction_deg: f64,
+    faces: Vec<usize>,
+}
+
+/// The distinct orientations of the non-level profile segments.
+fn face_orientations(faces: &[ProfileSegment]) -> Vec<FaceOrientation> {
+    let mut orientations: Vec<FaceOrientation> = Vec::new();
+    for f in faces {
+        match orientations.iter_mut().find(|o| {
+            (o.dip_deg - f.dip_deg).abs() < ORIENTATION_TOLERANCE_DEG
+                && angle_diff(o.dip_direction_deg, f.dip_direction_deg) < ORIENTATION_TOLERANCE_DEG
+        }) {
+            Some(o) => o.faces.push(f.index),
+            None => orientations.push(FaceOrientation {
+                dip_deg: f.dip_deg,
+                dip_direction_deg: f.dip_direction_deg,
+                faces: vec![f.index],
+            }),
+        }
+    }
+    orientations
+}
+
+/// Appends `v` unless the list has it already.
+fn push_unique<T: PartialEq>(list: &mut Vec<T>, v: T) {
+    if !list.contains(&v) {
+        list.push(v);
+    }
+}
+
+/// Markland's tests of every joint orientation against every face orientation.
+fn markland(scene: &Scene) -> Option<Markland> {
     let slope = scene.slope.as_ref()?;
-    let faces: Vec<_> = profile_segments(slope)
+    let faces: Vec<ProfileSegment> = profile_segments(slope)
         .into_iter()
         .filter(|s| s.dip_deg > 0.0)
         .collect();
     let planes = plane_list(scene);
-
-    // Face orientations shared by several segments (benches) are tested once.
-    let mut orientations: Vec<(f64, f64, Vec<usize>)> = Vec::new();
-    for f in &faces {
-        match orientations.iter_mut().find(|o| {
-            (o.0 - f.dip_deg).abs() < ORIENTATION_TOLERANCE_DEG
-                && angle_diff(o.1, f.dip_direction_deg) < ORIENTATION_TOLERANCE_DEG
-        }) {
-            Some(o) => o.2.push(f.index),
-            None => orientations.push((f.dip_deg, f.dip_direction_deg, vec![f.index])),
-        }
-    }
-
-    let mut planar = Vec::new();
-    let mut wedge = Vec::new();
-    let mut toppling = Vec::new();
-    let mut possible_planar = Vec::new();
-    let mut possible_wedge = Vec::new();
-    let mut possible_toppling = Vec::new();
-    let push_unique = |list: &mut Vec<Value>, v: Value| {
-        if !list.contains(&v) {
-            list.push(v);
-        }
+    let mut m = Markland {
+        faces: faces
+            .iter()
+            .map(|f| FaceReport {
+                dip_deg: f.dip_deg,
+                dip_direction_deg: f.dip_direction_deg,
+                from: f.from,
+                index: f.index,
+                to: f.to,
+            })
+            .collect(),
+        planes: planes.iter().map(PlaneInfo::report).collect(),
+        planar: Vec::new(),
+        wedge: Vec::new(),
+        toppling: Vec::new(),
+        possible: Possible {
+            planar: Vec::new(),
+            toppling: Vec::new(),
+            wedge: Vec::new(),
+        },
     };
-    for (fdip, fdd, idx) in &orientations {
-        let face = json!({ "faces": idx, "face_dip_deg": fdip, "face_dip_direction_deg": fdd });
+    for face in &face_orientations(&faces) {
+        let (fdip, fdd) = (face.dip_deg, face.dip_direction_deg);
         for p in &planes {
-            let t = planar_test(*fdip, *fdd, p);
+            let t = planar_test(fdip, fdd, p);
             if t.possible {
-                push_unique(&mut possible_planar, json!(p.source));
+                push_unique(&mut m.possible.planar, p.source.clone());
             }
-            planar.push(merge(&face, t.to_json(p)));
-            let t = toppling_test(*fdip, *fdd, p);
+            m.planar.push(t.entry(face, p));
+            let t = toppling_test(fdip, fdd, p);
             if t.possible {
-                push_unique(&mut possible_toppling, json!(p.source));
+                push_unique(&mut m.possible.toppling, p.source.clone());
             }
-            toppling.push(merge(&face, t.to_json(p)));
+            m.toppling.push(t.entry(face, p));
         }
         for (i, a) in planes.iter().enumerate() {
             for b in &planes[i + 1..] {
-                if let Some(t) = wedge_test(*fdip, *fdd, a, b) {
+                if let Some(t) = wedge_test(fdip, fdd, a, b) {
                     if t.possible {
-                        push_unique(&mut possible_wedge, json!([a.source, b.source]));
+                        push_unique(&mut m.possible.wedge, [a.source.clone(), b.source.clone()]);
                     }
-                    wedge.push(merge(&face, t.to_json(a, b)));
+                    m.wedge.push(t.entry(face, a, b));
                 }
             }
         }
     }
-
-    let face_list: Vec<Value> = faces
-        .iter()
-        .map(|f| {
-            json!({ "index": f.index, "from": f.from, "to": f.to, "dip_deg": f.dip_deg,
-                    "dip_direction_deg": f.dip_direction_deg })
-        })
-        .collect();
-    let plane_json: Vec<Value> = planes
-        .iter()
-        .map(|p| {
-            json!({ "source": p.source, "joint": p.joint, "dip_deg": p.dip_deg,
-                    "dip_direction_deg": p.dip_direction_deg, "friction_deg": p.friction_deg,
-                    "cohesion": p.cohesion })
-        })
-        .collect();
-    Some(json!({
-        "faces": face_list,
-        "planes": plane_json,
-        "lateral_limits_deg": { "planar": PLANAR_LATERAL_LIMIT_DEG, "toppling": TOPPLING_LATERAL_LIMIT_DEG },
-        "planar": planar,
-        "wedge": wedge,
-        "toppling": toppling,
-        "possible": { "planar": possible_planar, "wedge": possible_wedge, "toppling": possible_toppling },
-    }))
+    Some(m)
 }
 
 /// A joint orientation of the slope form with the strength of its joint.
@@ -212,6 +243,19 @@ struct PlaneInfo {
     cohesion: f64,
     /// Upward unit normal.
     normal: Vec3,
+}
+
+impl PlaneInfo {
+    fn report(&self) -> PlaneReport {
+        PlaneReport {
+            cohesion: self.cohesion,
+            dip_deg: self.dip_deg,
+            dip_direction_deg: self.dip_direction_deg,
+            friction_deg: self.friction_deg,
+            joint: self.joint.clone(),
+            source: self.source.clone(),
+        }
+    }
 }
 
 fn plane_list(scene: &Scene) -> Vec<PlaneInfo> {
@@ -272,14 +316,6 @@ fn dip_of(u: &Vec3) -> (f64, f64) {
     (dip, dd)
 }
 
-fn merge(a: &Value, b: Value) -> Value {
-    let mut out = a.clone();
-    for (k, v) in b.as_object().expect("object") {
-        out[k] = v.clone();
-    }
-    out
-}
-
 /// Markland's planar-sliding test of one plane against one face orientation.
 struct PlanarTest {
     daylights: bool,
@@ -290,10 +326,18 @@ struct PlanarTest {
 }
 
 impl PlanarTest {
-    fn to_json(&self, p: &PlaneInfo) -> Value {
-        json!({ "plane": p.source, "daylights": self.daylights,
-                "steeper_than_friction": self.steeper_than_friction, "lateral_deg": self.lateral_deg,
-                "within_lateral_limit": self.within_lateral_limit, "possible": self.possible })
+    fn entry(&self, face: &FaceOrientation, p: &PlaneInfo) -> PlanarEntry {
+        PlanarEntry {
+            daylights: self.daylights,
+            face_dip_deg: face.dip_deg,
+            face_dip_direction_deg: face.dip_direction_deg,
+            faces: face.faces.clone(),
+            lateral_deg: self.lateral_deg,
+            plane: p.source.clone(),
+            possible: self.possible,
+            steeper_than_friction: self.steeper_than_friction,
+            within_lateral_limit: self.within_lateral_limit,
+        }
     }
 }
 
@@ -321,10 +365,18 @@ struct TopplingTest {
 }
 
 impl TopplingTest {
-    fn to_json(&self, p: &PlaneInfo) -> Value {
-        json!({ "plane": p.source, "into_face_deg": self.into_face_deg,
-                "dips_into_face": self.dips_into_face, "goodman_bray": self.goodman_bray,
-                "steep_enough": self.steep_enough, "possible": self.possible })
+    fn entry(&self, face: &FaceOrientation, p: &PlaneInfo) -> TopplingEntry {
+        TopplingEntry {
+            dips_into_face: self.dips_into_face,
+            face_dip_deg: face.dip_deg,
+            face_dip_direction_deg: face.dip_direction_deg,
+            faces: face.faces.clone(),
+            goodman_bray: self.goodman_bray,
+            into_face_deg: self.into_face_deg,
+            plane: p.source.clone(),
+            possible: self.possible,
+            steep_enough: self.steep_enough,
+        }
     }
 }
 
@@ -357,17 +409,27 @@ struct WedgeTest {
 }
 
 impl WedgeTest {
-    fn to_json(&self, a: &PlaneInfo, b: &PlaneInfo) -> Value {
+    fn entry(&self, face: &FaceOrientation, a: &PlaneInfo, b: &PlaneInfo) -> WedgeEntry {
         let on = match self.sliding_on {
-            None => json!("both"),
-            Some(0) => json!(a.source),
-            Some(_) => json!(b.source),
+            None => "both".to_string(),
+            Some(0) => a.source.clone(),
+            Some(_) => b.source.clone(),
         };
-        json!({ "planes": [a.source, b.source], "trend_deg": self.trend_deg,
-                "plunge_deg": self.plunge_deg, "apparent_face_dip_deg": self.apparent_face_dip_deg,
-                "daylights": self.daylights, "friction_deg": self.friction_deg,
-                "steeper_than_friction": self.steeper_than_friction, "sliding_on": on,
-                "friction_only_factor": self.friction_only_factor, "possible": self.possible })
+        WedgeEntry {
+            apparent_face_dip_deg: self.apparent_face_dip_deg,
+            daylights: self.daylights,
+            face_dip_deg: face.dip_deg,
+            face_dip_direction_deg: face.dip_direction_deg,
+            faces: face.faces.clone(),
+            friction_deg: self.friction_deg,
+            friction_only_factor: self.friction_only_factor,
+            planes: [a.source.clone(), b.source.clone()],
+            plunge_deg: self.plunge_deg,
+            possible: self.possible,
+            sliding_on: on,
+            steeper_than_friction: self.steeper_than_friction,
+            trend_deg: self.trend_deg,
+        }
     }
 }
 
@@ -457,7 +519,7 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
 
 /// Limit equilibrium of every removable body of the generated slope: the `blocks` list and
 /// the `summary`.
-fn limit_equilibrium(scene: &Scene, g: &Assembly) -> Result<(Value, Value), String> {
+fn limit_equilibrium(scene: &Scene, g: &Assembly) -> Result<(Vec<BodyReport>, Summary), String> {
     let slope = scene.slope.as_ref().expect("slope scene");
     let contacts: &[JointFace] = &g.slope.as_ref().expect("a slope assembly").faces;
     let n = g.polyhedra.len();
@@ -511,7 +573,7 @@ fn limit_equilibrium(scene: &Scene, g: &Assembly) -> Result<(Value, Value), Stri
 
     let free_blocks = g.fixed.iter().filter(|f| !**f).count();
     let mut bodies = 0usize;
-    let mut found: Vec<(f64, Value)> = Vec::new();
+    let mut found: Vec<(f64, BodyReport)> = Vec::new();
     let (mut planar, mut wedge, mut falling) = (0usize, 0usize, 0usize);
     for (&r, blocks) in &members {
         if fixed_body[r] {
@@ -563,7 +625,7 @@ fn limit_equilibrium(scene: &Scene, g: &Assembly) -> Result<(Value, Value), Stri
                 "wedge"
             }
         };
-        let surfaces: Vec<Value> = mode
+        let surfaces: Vec<Surface> = mode
             .bearing
             .iter()
             .map(|&(gi, force)| {
@@ -580,35 +642,57 @@ fn limit_equilibrium(scene: &Scene, g: &Assembly) -> Result<(Value, Value), Stri
                 // The bearing surface's own upward normal is the body's −n.
                 let (dip, dd) = dip_of(&-members[0].n);
                 let area: f64 = members.iter().map(|f| f.area).sum();
-                json!({ "sources": sources, "joints": joints, "dip_deg": dip,
-                        "dip_direction_deg": dd, "area": area, "normal_force": force })
+                Surface {
+                    area,
+                    dip_deg: dip,
+                    dip_direction_deg: dd,
+                    joints,
+                    normal_force: force,
+                    sources,
+                }
             })
             .collect();
         let (trend, plunge) = trend_plunge(&mode.s);
-        let ids: Vec<&String> = blocks.iter().map(|&i| &g.ids[i]).collect();
+        let ids: Vec<String> = blocks.iter().map(|&i| g.ids[i].clone()).collect();
         found.push((
             mode.factor,
-            json!({
-                "blocks": ids, "mode": kind, "surfaces": surfaces, "volume": volume,
-                "weight": weight.norm(), "direction": { "trend_deg": trend, "plunge_deg": plunge },
-                "driving_force": mode.drive, "cohesive_force": mode.cohesive,
-                "frictional_force": mode.frictional, "factor": mode.factor,
-                "friction_only_factor": if mode.drive > 0.0 { json!(mode.frictional / mode.drive) } else { Value::Null },
-            }),
+            BodyReport {
+                blocks: ids,
+                cohesive_force: mode.cohesive,
+                direction: Direction {
+                    plunge_deg: plunge,
+                    trend_deg: trend,
+                },
+                driving_force: mode.drive,
+                factor: mode.factor,
+                friction_only_factor: (mode.drive > 0.0).then(|| mode.frictional / mode.drive),
+                frictional_force: mode.frictional,
+                mode: kind.to_string(),
+                surfaces,
+                volume,
+                weight: weight.norm(),
+            },
         ));
     }
     found.sort_by(|a, b| a.0.total_cmp(&b.0));
     let removable = found.len();
-    let min_factor = found
-        .first()
-        .map(|(f, v)| json!({ "factor": f, "blocks": v["blocks"], "mode": v["mode"] }));
-    let listed: Vec<Value> = found.into_iter().take(MAX_LISTED).map(|x| x.1).collect();
-    let summary = json!({
-        "free_blocks": free_blocks, "bodies": bodies, "removable": removable,
-        "planar": planar, "wedge": wedge, "falling": falling, "listed": listed.len(),
-        "min_factor": min_factor,
+    let min_factor = found.first().map(|(f, v)| MinFactor {
+        blocks: v.blocks.clone(),
+        factor: *f,
+        mode: v.mode.clone(),
     });
-    Ok((Value::Array(listed), summary))
+    let listed: Vec<BodyReport> = found.into_iter().take(MAX_LISTED).map(|x| x.1).collect();
+    let summary = Summary {
+        bodies,
+        falling,
+        free_blocks,
+        listed: listed.len(),
+        min_factor,
+        planar,
+        removable,
+        wedge,
+    };
+    Ok((listed, summary))
 }
 
 /// The lowest-factor admissible sliding mode of a body with contact faces `faces` and weight
@@ -723,6 +807,12 @@ fn governing_mode(faces: &[BodyFace], w: &Vec3) -> Option<(Mode, Vec<Vec<usize>>
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::{json, Value};
+
+    /// The report of `sc` as JSON.
+    fn kin(sc: &Scene) -> Value {
+        serde_json::to_value(kinematics(sc).expect("a slope scene")).expect("serialises")
+    }
     use crate::scene::parse_scene;
 
     const G: f64 = 9.81;
@@ -773,7 +863,7 @@ mod tests {
         let w = RHO * G * v;
         let a = ((xd - xt).powi(2) + 400.0f64).sqrt() * 20.0;
         for (phi, c) in [(30.0, 0.0), (30.0, 3e4), (40.0, 1e5)] {
-            let k = kinematics(&planar(phi, c)).unwrap();
+            let k = kin(&planar(phi, c));
             let expect = (c * a + w * psi.cos() * tan(phi)) / (w * psi.sin());
             let b = &k["blocks"][0];
             assert_eq!(k["summary"]["removable"], 1, "{k:#}");
@@ -889,7 +979,7 @@ mod tests {
             (30.0, 28.0, 2e4, 5e4),
         ] {
             let (sc, _) = wedge(phi_a, phi_b, c_a, c_b);
-            let k = kinematics(&sc).unwrap();
+            let k = kin(&sc);
             assert_eq!(k["summary"]["removable"], 1, "{:#}", k["summary"]);
             let b = &k["blocks"][0];
             assert_eq!(b["mode"], "wedge");
@@ -937,7 +1027,7 @@ mod tests {
             }),
             json!({ "j": joint(30.0, 0.0), "intact": joint(45.0, 1e6) }),
         );
-        let k = kinematics(&sc).unwrap();
+        let k = kin(&sc);
         let faces = k["faces"].as_array().unwrap();
         assert_eq!(faces.len(), 1);
         assert!((faces[0]["dip_deg"].as_f64().unwrap() - 80.0).abs() < 1e-9);
@@ -963,7 +1053,7 @@ mod tests {
         // A plane striking 25° off the face's strike: dip direction 115 vs face 90.
         let mut sc = planar(20.0, 0.0);
         sc.slope.as_mut().unwrap().planes[0].dip_direction_deg = 115.0;
-        let k = kinematics(&sc).unwrap();
+        let k = kin(&sc);
         let t = &k["planar"][0];
         assert!((t["lateral_deg"].as_f64().unwrap() - 25.0).abs() < 1e-9);
         assert_eq!(t["within_lateral_limit"], false);
