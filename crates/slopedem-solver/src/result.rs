@@ -118,7 +118,7 @@ pub struct Diagnostics {
     pub setup_seconds: f64,
     /// Blocks generated from a slope form, when the scene used one.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub generated: Option<serde_json::Value>,
+    pub generated: Option<crate::slope::GeneratedReport>,
 }
 
 /// The settings a run used, with every default resolved.
@@ -245,7 +245,7 @@ pub struct ResultDoc {
     /// Kinematic (Markland) and limit-equilibrium (Hoek–Bray) check, for scenes in the slope
     /// form; the fields are described in [`crate::analysis::kinematics`] and docs/slope-form.md.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub kinematics: Option<serde_json::Value>,
+    pub kinematics: Option<crate::analysis::kinematics::KinematicsReport>,
 }
 
 impl ResultDoc {
@@ -262,17 +262,7 @@ impl ResultDoc {
             && self.joints.values().all(JointReport::is_finite)
             && self.diagnostics.is_finite()
             && self.fos.as_ref().is_none_or(FosReport::is_finite)
-            && self.kinematics.as_ref().is_none_or(value_is_finite)
-    }
-}
-
-/// Every number in a JSON value is finite.
-fn value_is_finite(v: &serde_json::Value) -> bool {
-    match v {
-        serde_json::Value::Number(n) => n.as_f64().is_none_or(f64::is_finite),
-        serde_json::Value::Array(a) => a.iter().all(value_is_finite),
-        serde_json::Value::Object(o) => o.values().all(value_is_finite),
-        _ => true,
+            && crate::finite::all_finite(&self.kinematics)
     }
 }
 
@@ -325,7 +315,7 @@ impl Diagnostics {
         ]
         .iter()
         .all(|x| x.is_finite())
-            && self.generated.as_ref().is_none_or(value_is_finite)
+            && crate::finite::all_finite(&self.generated)
     }
 }
 

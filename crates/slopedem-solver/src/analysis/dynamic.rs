@@ -6,6 +6,7 @@
 //! [`Simulation`] for a step at a time, looks at record and check steps, and leaves the order
 //! of the passes to it.
 
+use super::kinematics::KinematicsReport;
 use super::stop::{RunEnd, SceneStop, StopRule};
 use super::{Control, Observer, Progress, RunError, RunOptions};
 use crate::dynamics::{frequency_bound, v3, Built, DivergenceGuard, Simulation, TimeStepBound};
@@ -51,15 +52,24 @@ pub struct Prepared {
     pub warnings: Vec<String>,
     /// Set-up wall time, s.
     pub setup_seconds: f64,
+    /// The kinematic and limit-equilibrium check of a slope scene, made from the same
+    /// assembly before set-up consumed it.
+    pub kinematics: Option<KinematicsReport>,
 }
 
 /// Builds the model of `scene` and chooses its time step (contract "Control"). The scene's
-/// block list is released during set-up ([`crate::dynamics::build_model`]); the rest is kept
-/// in [`Prepared::scene`].
+/// block list is released once its polyhedra are built ([`crate::assembly::assemble`]); the
+/// rest is kept in [`Prepared::scene`]. A slope's kinematic check reads the assembly first
+/// (the same blocks and contact faces), then set-up ([`crate::dynamics::build_model`])
+/// consumes it.
 pub fn prepare(mut scene: Scene) -> Result<Prepared, RunError> {
     let t0 = Instant::now();
-    let built = crate::dynamics::build_model(&mut scene, None)?;
-    choose_time_step(scene, built, t0)
+    let assembly = crate::assembly::assemble(&mut scene)?;
+    let kinematics = super::kinematics::report(&scene, &assembly);
+    let built = crate::dynamics::build_model(&scene, assembly, None)?;
+    let mut p = choose_time_step(scene, built, t0)?;
+    p.kinematics = kinematics;
+    Ok(p)
 }
 
 /// The time step of a built scene (contract "Control"), with its warnings.
@@ -92,6 +102,7 @@ fn choose_time_step(scene: Scene, mut built: Built, t0: Instant) -> Result<Prepa
         dt,
         warnings,
         setup_seconds: t0.elapsed().as_secs_f64(),
+        kinematics: None,
     })
 }
 
@@ -120,21 +131,21 @@ fn automatic_time_step(
 }
 
 /// Runs a dynamic analysis of `scene` (whose canonical hash is `scene_hash`): set-up, the
-/// step loop under the scene's stop rule, the result document. The scene, without its block
-/// list, comes back for what follows (the kinematic check).
+/// step loop under the scene's stop rule, the result document (with the slope's kinematic
+/// check, when it has one).
 pub(super) fn run_dynamic(
     scene: Scene,
     scene_hash: String,
     options: &RunOptions,
     observer: &mut dyn Observer,
-) -> Result<(ResultDoc, Scene), RunError> {
+) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
     let p = prepare(scene)?;
     let mut rule = SceneStop::new(p.scene.control.stop);
     let sim = Simulation::new(p.built, p.dt);
     let run = drive(&p.scene, sim, &mut rule, 0, options, observer, t0)?;
     let wall_seconds = t0.elapsed().as_secs_f64();
-    let doc = result_document(
+    let mut doc = result_document(
         &p.scene,
         scene_hash,
         run,
@@ -143,7 +154,8 @@ pub(super) fn run_dynamic(
         p.setup_seconds,
         wall_seconds,
     );
-    Ok((doc, p.scene))
+    doc.kinematics = p.kinematics;
+    Ok(doc)
 }
 
 /// Which steps a run looks at, and when it must end (contract "Control").

@@ -65,13 +65,13 @@ struct TrialResult {
 }
 
 /// Runs the strength-reduction search of `scene` (canonical hash `scene_hash`) and returns
-/// the result document with `fos`, and the scene without its block list.
+/// the result document with `fos` (and the slope's kinematic check, when it has one).
 pub(super) fn run_fos(
     scene: Scene,
     scene_hash: String,
     options: &RunOptions,
     observer: &mut dyn Observer,
-) -> Result<(ResultDoc, Scene), RunError> {
+) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
     let spec = scene.control.fos.unwrap_or_default();
     let (scene, mut warnings) = search_scene(scene);
@@ -82,6 +82,7 @@ pub(super) fn run_fos(
         dt,
         warnings: setup_warnings,
         setup_seconds,
+        kinematics,
     } = prepare(scene)?;
     built.plan.strength_loss = StrengthLoss::Never;
     warnings.extend(setup_warnings);
@@ -101,6 +102,7 @@ pub(super) fn run_fos(
         setup_seconds,
         wall,
     );
+    doc.kinematics = kinematics;
     doc.fos = Some(FosReport {
         factor,
         bracket: [search.lo, search.hi],
@@ -108,7 +110,7 @@ pub(super) fn run_fos(
         mechanism,
         shown_trial,
     });
-    Ok((doc, scene))
+    Ok(doc)
 }
 
 /// The scene as the search runs it: judged by the non-sliding energy, with mass damping

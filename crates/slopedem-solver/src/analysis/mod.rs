@@ -106,11 +106,11 @@ pub fn run(
     let hash = scene.canonical_hash();
     let pool = thread_pool(options)?;
     pool.install(|| {
-        let (mut doc, scene) = match scene.control.analysis {
+        let mut doc = match scene.control.analysis {
             Analysis::Dynamic => dynamic::run_dynamic(scene, hash, options, observer),
             Analysis::Fos => fos::run_fos(scene, hash, options, observer),
         }?;
-        attach_kinematics(&scene, &mut doc);
+        attach_kinematics(&mut doc);
         Ok(doc)
     })
 }
@@ -130,35 +130,32 @@ fn thread_pool(options: &RunOptions) -> Result<rayon::ThreadPool, RunError> {
 /// differ before the result warns (issue 7).
 pub const FOS_LE_DISAGREEMENT: f64 = 0.05;
 
-/// Adds the kinematic and limit-equilibrium check of a slope scene to its result, with a
-/// warning where the strength-reduction factor and the lowest limit-equilibrium factor
-/// disagree by more than [`FOS_LE_DISAGREEMENT`].
-fn attach_kinematics(scene: &Scene, doc: &mut ResultDoc) {
-    let Some(k) = kinematics::kinematics(scene) else {
+/// Warns, in a result with the kinematic and limit-equilibrium check of a slope scene (made at
+/// set-up from the run's own assembly), where the strength-reduction factor and the lowest
+/// limit-equilibrium factor disagree by more than [`FOS_LE_DISAGREEMENT`].
+fn attach_kinematics(doc: &mut ResultDoc) {
+    let Some(k) = doc.kinematics.take() else {
         return;
     };
-    if let Some(e) = k.get("error").and_then(|e| e.as_str()) {
+    if let Some(e) = &k.error {
         doc.diagnostics
             .warnings
             .push(format!("kinematics: no limit-equilibrium check ({e})"));
     }
-    let le = &k["summary"]["min_factor"];
+    let le = k.summary.as_ref().and_then(|s| s.min_factor.as_ref());
     // Only a bracketed factor is compared: at either end of the search range it is a bound.
     let bracketed = doc.fos.as_ref().filter(|f| f.bracket[0] < f.bracket[1]);
-    if let (Some(f), Some(le_f)) = (bracketed, le["factor"].as_f64()) {
+    if let (Some(f), Some(le)) = (bracketed, le) {
+        let le_f = le.factor;
         // Relative to the limit-equilibrium factor; a falling body (0) against the larger.
         let base = if le_f > 0.0 { le_f } else { f.factor.abs() };
         let gap = (f.factor - le_f).abs() / base.max(1e-12);
         if gap > FOS_LE_DISAGREEMENT {
-            let blocks: Vec<&str> = le["blocks"]
-                .as_array()
-                .map(|b| b.iter().filter_map(|x| x.as_str()).collect())
-                .unwrap_or_default();
             doc.diagnostics.warnings.push(format!(
                 "fos: strength reduction gives {:.3} but limit equilibrium gives {le_f:.3} ({} of block(s) {}), {:.1}% apart: the strength-reduction factor covers the whole slope and progressive or multi-block mechanisms, limit equilibrium one removable body with its neighbours fixed",
                 f.factor,
-                le["mode"].as_str().unwrap_or("?"),
-                blocks.join(", "),
+                le.mode,
+                le.blocks.join(", "),
                 100.0 * gap
             ));
         }
@@ -225,9 +222,12 @@ mod tests {
         let scene = planar_slope("fos");
         let mut doc = run(scene.clone(), &RunOptions::default(), &mut NoObserver).expect("run");
         let k = doc.kinematics.clone().expect("kinematics");
-        let le = k["summary"]["min_factor"]["factor"]
-            .as_f64()
-            .expect("a removable block");
+        let le = k
+            .summary
+            .as_ref()
+            .and_then(|s| s.min_factor.as_ref())
+            .expect("a removable block")
+            .factor;
         let f = doc.fos.as_ref().expect("fos").factor;
         let compared = |d: &ResultDoc| {
             d.diagnostics
@@ -239,7 +239,7 @@ mod tests {
         // Move the factor 10% away: the warning names both numbers.
         doc.diagnostics.warnings.clear();
         doc.fos.as_mut().unwrap().factor = 1.1 * le;
-        attach_kinematics(&scene, &mut doc);
+        attach_kinematics(&mut doc);
         let w = doc
             .diagnostics
             .warnings
@@ -255,7 +255,7 @@ mod tests {
         let f = doc.fos.as_mut().unwrap();
         f.bracket = [2.0, 2.0];
         f.factor = 2.0;
-        attach_kinematics(&scene, &mut doc);
+        attach_kinematics(&mut doc);
         assert!(!compared(&doc), "{:?}", doc.diagnostics.warnings);
         // A dynamic run of the same slope carries the report too, with nothing to compare.
         let dynamic = run(

@@ -30,7 +30,7 @@ pub mod v3;
 pub use integrate::free_rotor;
 pub use model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 pub use plan::{StepPlan, StrengthLoss};
-pub use setup::{build_from_blocks, build_model, Built};
+pub use setup::{build_model, Built};
 pub use simulation::{Divergence, DivergenceGuard, EnergyTotals, Simulation};
 pub use terms::{BlockTerm, Gravity, MassDamping};
 pub use timestep::{frequency_bound, TimeStepBound};
