@@ -16,6 +16,14 @@ info:
     requires `Authorization: Bearer <token>`; `/healthz` and `/openapi.yaml` stay open.
 
     Query parameters are checked strictly: an unknown or repeated parameter is a 400 naming it.
+
+    The job store is an embedded SQLite file (`--db PATH`, one server per file) or a
+    PostgreSQL database (`--db postgres://USER:PASSWORD@HOST:PORT/DATABASE`, also
+    `SLOPEDEM_DB`) that any number of servers share: the routes and the job life cycle are the
+    same, and any server answers for every job (cancel included). On PostgreSQL a claimed job
+    holds a lease (`--lease-seconds`, default 30) that its server renews while it runs; when
+    its server dies, the job goes back to the queue once the lease has run out (partial history
+    removed, the attempt counted) and another server runs it.
   license:
     name: MIT OR Apache-2.0
 servers:
@@ -512,7 +520,9 @@ components:
         attempts:
           type: integer
           minimum: 0
-          description: Times a worker has claimed the job; a job interrupted 3 times stays failed.
+          description: |
+            Times a worker has claimed the job; a job interrupted 3 times (a crash, or on
+            PostgreSQL a lease that ran out because its server died) stays failed.
         cancel_requested: { type: boolean }
         scene_hash: { type: string, description: SHA-256 of the scene's canonical JSON. }
         solver_version: { type: string }

@@ -1,13 +1,15 @@
 //! `slopedem bench http`: a small load generator for the service and a store benchmark.
 //!
 //! It starts the real service in-process on 127.0.0.1 (port picked by the OS) with a fresh
-//! SQLite file and no workers (so the solver does not compete for the cores), then measures
+//! SQLite file, or the PostgreSQL database given by `--db postgres://…` (use an empty,
+//! throwaway database: the benchmark leaves its jobs there), and no workers (so the solver
+//! does not compete for the cores), then measures
 //! requests per second of `POST /v1/jobs` (a small scene) and `GET /v1/jobs/{id}` with a
 //! fixed number of keep-alive HTTP/1.1 connections, and finally the time to store and read
 //! back a long energy series through the store API. It prints one JSON line.
 //! All traffic goes to the loopback address; every loop is bounded by `--requests`.
 
-use crate::store::{self, EnergyQuery, JobProgress, JobStore, NewJob, ProgressBatch};
+use crate::store::{self, EnergyQuery, JobProgress, NewJob, ProgressBatch};
 use anyhow::{bail, Context as _};
 use slopedem_solver::result::EnergyRecord;
 use std::net::SocketAddr;
@@ -38,6 +40,10 @@ pub struct BenchHttpArgs {
     /// temp directory, removed afterwards).
     #[arg(long)]
     pub dir: Option<PathBuf>,
+    /// A PostgreSQL URL (`postgres://…`, an empty throwaway database) to measure instead of
+    /// SQLite files in `--dir`.
+    #[arg(long)]
+    pub db: Option<String>,
 }
 
 /// Result of one HTTP measurement.
@@ -66,8 +72,13 @@ pub struct EnergyStoreTiming {
     pub write_seconds: f64,
     /// Time to read them all back in pages of the API's largest limit, s.
     pub read_seconds: f64,
-    /// Database file size after the run, bytes (with the WAL).
+    /// Database file size after the run, bytes (with the WAL); on PostgreSQL the energy
+    /// table's size with its index.
     pub db_bytes: u64,
+    /// Records stored per second.
+    pub write_per_second: f64,
+    /// Records read back per second.
+    pub read_per_second: f64,
 }
 
 /// Runs the benchmark and prints one JSON line.
@@ -98,7 +109,23 @@ pub fn bench_http(args: BenchHttpArgs) -> anyhow::Result<()> {
 }
 
 async fn run_all(args: &BenchHttpArgs, dir: &Path) -> anyhow::Result<serde_json::Value> {
-    let mut config = crate::ServiceConfig::new(dir.join("http.db"));
+    let pg = args
+        .db
+        .as_deref()
+        .filter(|d| store::postgres::is_postgres_url(d));
+    if let (Some(d), None) = (&args.db, pg) {
+        bail!("--db takes a postgres:// URL (SQLite files go in --dir), got {d:?}");
+    }
+    // On PostgreSQL the energy benchmark runs first, while its job is the only one to claim.
+    let energy = match (args.energy_records, pg) {
+        (0, _) => None,
+        (n, Some(url)) => {
+            Some(bench_energy_store_on(StoreAt::Postgres(url), n, args.energy_batch).await?)
+        }
+        (_, None) => None,
+    };
+    let http_db = pg.map_or_else(|| dir.join("http.db"), PathBuf::from);
+    let mut config = crate::ServiceConfig::new(http_db);
     config.bind = "127.0.0.1:0".to_string();
     config.workers = 0;
     let service = crate::start(config).await?;
@@ -121,20 +148,13 @@ async fn run_all(args: &BenchHttpArgs, dir: &Path) -> anyhow::Result<serde_json:
     .context("GET /v1/jobs/{id}")?;
     service.shutdown().await?;
 
-    let energy = if args.energy_records > 0 {
-        Some(
-            bench_energy_store(
-                &dir.join("energy.db"),
-                args.energy_records,
-                args.energy_batch,
-            )
-            .await?,
-        )
-    } else {
-        None
+    let energy = match (args.energy_records, pg) {
+        (0, _) | (_, Some(_)) => energy,
+        (n, None) => Some(bench_energy_store(&dir.join("energy.db"), n, args.energy_batch).await?),
     };
     Ok(serde_json::json!({
         "bench": "http",
+        "store": if pg.is_some() { "postgres" } else { "sqlite" },
         "cores": std::thread::available_parallelism().map_or(1, |n| n.get()),
         "concurrency": args.concurrency,
         "post_jobs": post,
@@ -144,13 +164,36 @@ async fn run_all(args: &BenchHttpArgs, dir: &Path) -> anyhow::Result<serde_json:
 }
 
 /// Stores `records` energy records of one job in transactions of `batch`, as a running job's
-/// writer does, then reads them all back through [`JobStore::energy`] in pages of 100,000.
+/// writer does, then reads them all back through [`store::JobStore::energy`] in pages of 100,000.
 pub async fn bench_energy_store(
     db: &Path,
     records: u64,
     batch: u32,
 ) -> anyhow::Result<EnergyStoreTiming> {
-    let store = store::SqliteStore::open(db).await?;
+    bench_energy_store_on(StoreAt::Sqlite(db), records, batch).await
+}
+
+/// Where [`bench_energy_store_on`] stores.
+#[derive(Debug, Clone, Copy)]
+pub enum StoreAt<'a> {
+    /// A SQLite file.
+    Sqlite(&'a Path),
+    /// A PostgreSQL URL (an empty database: its first queued job must be the benchmark's).
+    Postgres(&'a str),
+}
+
+/// [`bench_energy_store`] on either store.
+pub async fn bench_energy_store_on(
+    at: StoreAt<'_>,
+    records: u64,
+    batch: u32,
+) -> anyhow::Result<EnergyStoreTiming> {
+    let store: store::DynStore = match at {
+        StoreAt::Sqlite(db) => std::sync::Arc::new(store::SqliteStore::open(db).await?),
+        StoreAt::Postgres(url) => {
+            std::sync::Arc::new(store::PgStore::open(url, store::PgOptions::default()).await?)
+        }
+    };
     let id = uuid::Uuid::now_v7();
     store
         .submit(NewJob {
@@ -166,6 +209,12 @@ pub async fn bench_energy_store(
     let Some(job) = store.claim_next().await? else {
         bail!("the benchmark job was not claimable")
     };
+    if job.lease.id != id {
+        bail!(
+            "the database already has queued jobs (claimed {}): give the benchmark an empty one",
+            job.lease.id
+        );
+    }
     let record = |step: u64| EnergyRecord {
         step,
         time: step as f64 * 1.0e-5,
@@ -221,18 +270,37 @@ pub async fn bench_energy_store(
     if read != records {
         bail!("stored {records} energy records, read back {read}");
     }
+    // Leave no running job behind (a shared database's other servers would wait for its lease).
+    store
+        .finish(
+            &job.lease,
+            crate::store::Finish::Failed("energy store benchmark"),
+        )
+        .await?;
+    let db_bytes = match at {
+        StoreAt::Sqlite(db) => [db.to_path_buf(), db.with_extension("db-wal")]
+            .iter()
+            .filter_map(|p| std::fs::metadata(p).ok())
+            .map(|m| m.len())
+            .sum(),
+        StoreAt::Postgres(url) => {
+            let pool = sqlx::PgPool::connect(url).await?;
+            let bytes: i64 = sqlx::query_scalar("SELECT pg_total_relation_size('energy')")
+                .fetch_one(&pool)
+                .await?;
+            pool.close().await;
+            u64::try_from(bytes).unwrap_or(0)
+        }
+    };
     store.close().await?;
-    let db_bytes = [db.to_path_buf(), db.with_extension("db-wal")]
-        .iter()
-        .filter_map(|p| std::fs::metadata(p).ok())
-        .map(|m| m.len())
-        .sum();
     Ok(EnergyStoreTiming {
         records,
         batch,
         write_seconds,
         read_seconds,
         db_bytes,
+        write_per_second: records as f64 / write_seconds.max(1e-9),
+        read_per_second: records as f64 / read_seconds.max(1e-9),
     })
 }
 

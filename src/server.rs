@@ -17,7 +17,8 @@ pub const DEFAULT_DB: &str = "slopedem-data/slopedem.db";
 /// Flags of `slopedem serve`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ServeArgs {
-    /// SQLite database file, created if missing.
+    /// SQLite database file, created if missing; or a PostgreSQL URL
+    /// (`postgres://USER:PASSWORD@HOST:PORT/DATABASE`) shared by any number of servers.
     #[arg(long, env = "SLOPEDEM_DB", default_value = DEFAULT_DB)]
     pub db: PathBuf,
     /// Address to bind (use 0.0.0.0:8080 in a container).
@@ -39,6 +40,14 @@ pub struct ServeArgs {
     /// When set, every /v1 route requires `Authorization: Bearer <token>` (/healthz stays open).
     #[arg(long, env = "SLOPEDEM_API_TOKEN", hide_env_values = true)]
     pub api_token: Option<String>,
+    /// PostgreSQL only: how long a claimed job stays this server's without renewal (renewed
+    /// three times per lease while it runs); a job whose server died runs again elsewhere once
+    /// its lease has run out.
+    #[arg(long, env = "SLOPEDEM_LEASE_SECONDS", default_value_t = 30.0, value_parser = positive_seconds)]
+    pub lease_seconds: f64,
+    /// PostgreSQL only: this server's name in the lease records (default: hostname-pid).
+    #[arg(long, env = "SLOPEDEM_HOST_ID")]
+    pub host_id: Option<String>,
 }
 
 fn positive_seconds(s: &str) -> Result<f64, String> {
@@ -51,7 +60,7 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
 /// Everything [`start`] needs; [`ServiceConfig::new`] gives the defaults of `slopedem serve`.
 #[derive(Debug, Clone)]
 pub struct ServiceConfig {
-    /// SQLite database file.
+    /// SQLite database file, or a PostgreSQL URL (`postgres://…`).
     pub db: PathBuf,
     /// Address to bind; port 0 picks a free one (see [`RunningService::addr`]).
     pub bind: String,
@@ -69,6 +78,10 @@ pub struct ServiceConfig {
     pub flush_interval: Duration,
     /// How often idle workers look for queued jobs when not woken.
     pub poll_interval: Duration,
+    /// PostgreSQL: how long a claim holds without renewal.
+    pub lease: Duration,
+    /// PostgreSQL: this server's name in the lease records (None: hostname-pid).
+    pub host_id: Option<String>,
 }
 
 impl ServiceConfig {
@@ -84,6 +97,8 @@ impl ServiceConfig {
             api_token: None,
             flush_interval: Duration::from_millis(200),
             poll_interval: Duration::from_millis(250),
+            lease: Duration::from_secs(30),
+            host_id: None,
         }
     }
 }
@@ -97,6 +112,8 @@ impl From<ServeArgs> for ServiceConfig {
             max_job_seconds: a.max_job_seconds,
             max_body_bytes: (a.max_body_mb as usize) << 20,
             api_token: a.api_token.filter(|t| !t.is_empty()),
+            lease: Duration::from_secs_f64(a.lease_seconds),
+            host_id: a.host_id.filter(|h| !h.is_empty()),
             ..ServiceConfig::new(a.db)
         }
     }
@@ -107,8 +124,9 @@ impl From<ServeArgs> for ServiceConfig {
 /// runtime ends (and releases the database lock).
 pub struct RunningService {
     addr: SocketAddr,
-    /// Held while the service runs: one server per database file.
-    _db_lock: std::fs::File,
+    /// Held while the service runs: one server per SQLite file (None on PostgreSQL, which
+    /// any number of servers share).
+    _db_lock: Option<std::fs::File>,
     store: store::DynStore,
     stopping: Arc<AtomicBool>,
     stop_tx: watch::Sender<bool>,
@@ -146,13 +164,31 @@ impl RunningService {
 /// requeues jobs a crashed server left running, binds the address and starts the HTTP server
 /// and the workers.
 pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
-    if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let db_lock = lock_database(&config.db)?;
-    let store = store::open(&config.db)
+    let postgres = store::is_postgres(&config.db);
+    let shown = if postgres {
+        redact_url(&config.db.to_string_lossy())
+    } else {
+        config.db.display().to_string()
+    };
+    let db_lock = if postgres {
+        None
+    } else {
+        if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        Some(lock_database(&config.db)?)
+    };
+    let pg = store::PgOptions {
+        lease: config.lease,
+        host: config
+            .host_id
+            .clone()
+            .unwrap_or_else(store::postgres::default_host_id),
+        max_connections: (config.workers as u32 + 8).min(64),
+    };
+    let store = store::open_db(&config.db, pg)
         .await
-        .with_context(|| format!("opening {}", config.db.display()))?;
+        .with_context(|| format!("opening {shown}"))?;
     let recovery = store
         .recover_interrupted()
         .await
@@ -199,7 +235,7 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
         stopping.clone(),
         stop_rx,
     );
-    tracing::info!(%addr, db = %config.db.display(), workers = config.workers, threads, "slopedem service started");
+    tracing::info!(%addr, db = %shown, workers = config.workers, threads, "slopedem service started");
     Ok(RunningService {
         _db_lock: db_lock,
         addr,
@@ -209,6 +245,18 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
         server,
         workers,
     })
+}
+
+/// A database URL without its password, for logs and errors.
+fn redact_url(url: &str) -> String {
+    match (url.find("://"), url.rfind('@')) {
+        (Some(scheme), Some(at)) if at > scheme => {
+            let user_info = &url[scheme + 3..at];
+            let user = user_info.split(':').next().unwrap_or("");
+            format!("{}{user}:***{}", &url[..scheme + 3], &url[at..])
+        }
+        _ => url.to_string(),
+    }
 }
 
 /// Takes an exclusive lock on `<db>.lock`: start-up recovery requeues every `running` job,

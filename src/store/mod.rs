@@ -1,14 +1,17 @@
 //! The job store: jobs, their energy history, slide-flag transitions, final blocks and
 //! results. Routes and workers see only the [`JobStore`] trait and the plain types here; every
-//! SQL statement lives in [`sqlite`], so a PostgreSQL store for several worker hosts can be
-//! added beside it (a second `impl JobStore`) without touching routes or workers.
+//! SQL statement lives in [`sqlite`] (one server per database file) or [`postgres`] (any
+//! number of servers on any number of hosts sharing one database, with leases); [`open`]
+//! picks one from `--db`.
 //!
 //! Invariants every implementation keeps:
 //! - a claim is one atomic statement, so two workers never run the same job;
 //! - every multi-row write is one transaction, so a reader never sees half a batch;
-//! - every write by a worker is fenced by its [`Lease`] (job and attempt number), so a worker
-//!   that lost its job (requeued after a crash) cannot write into the new attempt's history.
+//! - every write by a worker is fenced by its [`Lease`] (job and attempt number, and on
+//!   PostgreSQL a claim token and an expiry), so a worker that lost its job (requeued after a
+//!   crash, or taken over after its lease ran out) cannot write into the new attempt's history.
 
+pub mod postgres;
 pub mod sqlite;
 
 use slopedem_solver::result::{BlockResult, EnergyRecord, ResultDoc};
@@ -16,6 +19,7 @@ use std::future::Future;
 use std::pin::Pin;
 use uuid::Uuid;
 
+pub use postgres::{PgOptions, PgStore};
 pub use sqlite::SqliteStore;
 
 /// A job is failed for good once it has been claimed this many times without finishing.
@@ -217,6 +221,8 @@ pub struct Lease {
     pub key: i64,
     /// Attempt number (1 for the first claim); writes with a stale attempt are refused.
     pub attempt: u32,
+    /// The claim's own token (PostgreSQL: `leases.token`, never reused; SQLite: the attempt).
+    pub token: i64,
 }
 
 /// A job handed to a worker by [`JobStore::claim_next`].
@@ -343,8 +349,31 @@ pub trait JobStore: Send + Sync + 'static {
     /// Cancels a queued job at once, or asks the worker of a running job to stop.
     fn request_cancel(&self, id: Uuid) -> StoreFuture<'_, CancelOutcome>;
 
-    /// Claims the oldest queued job in one atomic statement (attempts + 1), or None.
+    /// Claims the oldest queued job in one atomic statement or transaction (attempts + 1), or
+    /// None.
     fn claim_next(&self) -> StoreFuture<'_, Option<ClaimedJob>>;
+
+    /// How long a claim holds without renewal; None when claims do not expire (SQLite: one
+    /// server per file, recovery at start-up). A worker renews its lease with [`JobStore::renew`]
+    /// a few times per lease duration while it runs.
+    fn lease_duration(&self) -> Option<std::time::Duration> {
+        None
+    }
+
+    /// Extends the lease of a running job (fenced like every write), and tells whether a cancel
+    /// was asked for. Stores without expiring leases answer from the job's row.
+    fn renew<'a>(&'a self, lease: &'a Lease) -> StoreFuture<'a, LeaseState> {
+        Box::pin(async move {
+            Ok(match self.job(lease.id).await? {
+                Some(j) if j.status == JobStatus::Running && j.attempts == lease.attempt => {
+                    LeaseState::Held {
+                        cancel_requested: j.cancel_requested,
+                    }
+                }
+                _ => LeaseState::Lost,
+            })
+        })
+    }
 
     /// Writes a batch (records, transitions, progress) in one transaction, fenced by the lease.
     fn record_progress<'a>(
@@ -372,7 +401,9 @@ pub trait JobStore: Send + Sync + 'static {
     ) -> StoreFuture<'a, Requeued>;
 
     /// At start-up: every job left `running` by a crashed server is requeued with its partial
-    /// history removed (or failed, when out of attempts), in one transaction.
+    /// history removed (or failed, when out of attempts), in one transaction. On a store shared
+    /// by several servers (PostgreSQL), only jobs whose lease has run out count as left by a
+    /// crashed server.
     fn recover_interrupted(&self) -> StoreFuture<'_, Recovery>;
 
     /// Energy records of a job in step order.
@@ -408,4 +439,18 @@ pub type DynStore = std::sync::Arc<dyn JobStore>;
 /// Opens the store at `path` (SQLite; created if missing) and applies the migrations.
 pub async fn open(path: &std::path::Path) -> Result<DynStore, StoreError> {
     Ok(std::sync::Arc::new(SqliteStore::open(path).await?))
+}
+
+/// Opens the store `--db` names: a `postgres://` or `postgresql://` URL is a PostgreSQL
+/// database (with `pg` for its lease time and host name), anything else a SQLite file.
+pub async fn open_db(db: &std::path::Path, pg: PgOptions) -> Result<DynStore, StoreError> {
+    match db.to_str().filter(|s| postgres::is_postgres_url(s)) {
+        Some(url) => Ok(std::sync::Arc::new(PgStore::open(url, pg).await?)),
+        None => open(db).await,
+    }
+}
+
+/// True when `--db` names a PostgreSQL database rather than a SQLite file.
+pub fn is_postgres(db: &std::path::Path) -> bool {
+    db.to_str().is_some_and(postgres::is_postgres_url)
 }

@@ -208,10 +208,12 @@ impl SqliteStore {
         .await?;
         let Some(row) = row else { return Ok(None) };
         let id = parse_id(&row.try_get::<String, _>("id")?)?;
+        let attempt = to_u32(row.try_get("attempts")?, "attempts")?;
         let lease = Lease {
             id,
             key: row.try_get("seq")?,
-            attempt: to_u32(row.try_get("attempts")?, "attempts")?,
+            attempt,
+            token: i64::from(attempt),
         };
         Ok(Some(ClaimedJob {
             lease,

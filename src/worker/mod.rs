@@ -181,6 +181,37 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
         }
     });
 
+    // On a store with expiring leases, a heartbeat renews the lease three times per lease
+    // duration until the attempt has ended (set-up of a big scene sends no batches for a
+    // while); it stops the solver when the lease is lost, or a cancel was asked for.
+    let _heartbeat = store.lease_duration().map(|d| {
+        let (store, lease, stop) = (store.clone(), lease.clone(), stop.clone());
+        let every = (d / 3).max(Duration::from_millis(10));
+        AbortOnDrop(tokio::spawn(async move {
+            let mut tick = tokio::time::interval(every);
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+            tick.tick().await;
+            loop {
+                tick.tick().await;
+                match store.renew(&lease).await {
+                    Ok(LeaseState::Held { cancel_requested }) => {
+                        if cancel_requested {
+                            stop.raise(StopCause::Cancel);
+                        }
+                    }
+                    Ok(LeaseState::Lost) => {
+                        tracing::warn!(job = %lease.id, "lease lost; stopping the solver");
+                        stop.raise(StopCause::LeaseLost);
+                        return;
+                    }
+                    Err(e) => {
+                        tracing::warn!(job = %lease.id, error = %e, "renewing the lease failed")
+                    }
+                }
+            }
+        }))
+    });
+
     // The writer: one transaction per batch, fenced by the lease; learns of cancel requests.
     let mut store_error = None;
     while let Some(batch) = rx.recv().await {
@@ -341,6 +372,15 @@ fn end(
             tracing::warn!(job = %lease.id, "job no longer held by this worker; end not recorded")
         }
         Err(e) => tracing::error!(job = %lease.id, error = %e, "recording the end of a job failed"),
+    }
+}
+
+/// A task aborted when this is dropped (the lease heartbeat of one attempt).
+struct AbortOnDrop(JoinHandle<()>);
+
+impl Drop for AbortOnDrop {
+    fn drop(&mut self) {
+        self.0.abort();
     }
 }
 

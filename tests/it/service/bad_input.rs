@@ -1,7 +1,7 @@
 //! Every bad input gets its status in the contract's error shape, naming the field, and the
 //! server keeps serving. These run with no workers: jobs stay queued.
 
-use super::harness::{config, Client, Server, TempDb, SLIDING_BLOCK};
+use super::harness::{config, Client, Server, TestDb, SLIDING_BLOCK};
 use serde_json::Value;
 
 async fn assert_error(r: super::harness::Reply, status: u16, code: &str, path: Option<&str>) {
@@ -23,9 +23,7 @@ fn scene_with(patch: impl FnOnce(&mut Value)) -> String {
     v.to_string()
 }
 
-#[tokio::test]
-async fn bad_bodies_are_400_422_413_with_the_json_path() {
-    let db = TempDb::new();
+async fn bad_bodies_are_400_422_413_with_the_json_path(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.max_body_bytes = 200 * 1024;
@@ -88,9 +86,7 @@ async fn bad_bodies_are_400_422_413_with_the_json_path() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn unknown_jobs_bad_parameters_and_wrong_states() {
-    let db = TempDb::new();
+async fn unknown_jobs_bad_parameters_and_wrong_states(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -231,9 +227,7 @@ async fn unknown_jobs_bad_parameters_and_wrong_states() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn idempotency_key_returns_the_same_job_and_refuses_another_body() {
-    let db = TempDb::new();
+async fn idempotency_key_returns_the_same_job_and_refuses_another_body(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -284,9 +278,7 @@ async fn idempotency_key_returns_the_same_job_and_refuses_another_body() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn a_configured_token_guards_every_v1_route_but_not_healthz() {
-    let db = TempDb::new();
+async fn a_configured_token_guards_every_v1_route_but_not_healthz(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.api_token = Some("s3cret-token".to_string());
@@ -313,9 +305,7 @@ async fn a_configured_token_guards_every_v1_route_but_not_healthz() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn job_list_filters_by_status_and_pages_with_a_cursor() {
-    let db = TempDb::new();
+async fn job_list_filters_by_status_and_pages_with_a_cursor(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -366,7 +356,7 @@ async fn job_list_filters_by_status_and_pages_with_a_cursor() {
 
 #[tokio::test]
 async fn a_second_server_on_the_same_database_is_refused() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg.clone());
@@ -379,3 +369,11 @@ async fn a_second_server_on_the_same_database_is_refused() {
     // Once the first has stopped, the file is free again.
     Server::start(cfg).shutdown();
 }
+
+crate::both_stores!(
+    bad_bodies_are_400_422_413_with_the_json_path,
+    unknown_jobs_bad_parameters_and_wrong_states,
+    idempotency_key_returns_the_same_job_and_refuses_another_body,
+    a_configured_token_guards_every_v1_route_but_not_healthz,
+    job_list_filters_by_status_and_pages_with_a_cursor,
+);

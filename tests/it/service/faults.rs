@@ -1,7 +1,7 @@
 //! Cancel, wall-time limits, clean shutdown and crash recovery, against the real solver.
 
 use super::harness::{
-    config, in_process, sliding_block_with, Client, Server, TempDb, SLIDING_BLOCK,
+    config, in_process, sliding_block_with, Client, Server, TestDb, SLIDING_BLOCK,
 };
 use serde_json::json;
 use slopedem_solver::result::EnergyRecord;
@@ -61,9 +61,7 @@ fn assert_clean_series(series: &[EnergyRecord]) {
     }
 }
 
-#[tokio::test]
-async fn cancel_stops_a_running_job_within_a_second_and_the_worker_goes_on() {
-    let db = TempDb::new();
+async fn cancel_stops_a_running_job_within_a_second_and_the_worker_goes_on(db: TestDb) {
     let server = Server::start(config(&db.path));
     let c = Client::new(&server);
     let id = c.submit(&endless_scene()).await;
@@ -133,9 +131,7 @@ async fn cancel_stops_a_running_job_within_a_second_and_the_worker_goes_on() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn wall_time_limits_end_a_job_as_failed_naming_the_limit() {
-    let db = TempDb::new();
+async fn wall_time_limits_end_a_job_as_failed_naming_the_limit(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.max_job_seconds = Some(0.4);
     let server = Server::start(cfg);
@@ -160,9 +156,7 @@ async fn wall_time_limits_end_a_job_as_failed_naming_the_limit() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn clean_shutdown_requeues_the_running_job_without_using_an_attempt() {
-    let db = TempDb::new();
+async fn clean_shutdown_requeues_the_running_job_without_using_an_attempt(db: TestDb) {
     let server = Server::start(config(&db.path));
     let c = Client::new(&server);
     let id = c.submit(&endless_scene()).await;
@@ -192,9 +186,7 @@ async fn clean_shutdown_requeues_the_running_job_without_using_an_attempt() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn a_crashed_server_leaves_a_job_that_the_next_one_finishes_with_clean_history() {
-    let db = TempDb::new();
+async fn a_crashed_server_leaves_a_job_that_the_next_one_finishes_with_clean_history(db: TestDb) {
     let scene = scene_taking(1.0);
     let server = Server::start(config(&db.path));
     let c = Client::new(&server);
@@ -229,3 +221,10 @@ async fn a_crashed_server_leaves_a_job_that_the_next_one_finishes_with_clean_his
     );
     server.shutdown();
 }
+
+crate::both_stores!(
+    cancel_stops_a_running_job_within_a_second_and_the_worker_goes_on,
+    wall_time_limits_end_a_job_as_failed_naming_the_limit,
+    clean_shutdown_requeues_the_running_job_without_using_an_attempt,
+    a_crashed_server_leaves_a_job_that_the_next_one_finishes_with_clean_history,
+);

@@ -1,6 +1,7 @@
-//! Test harness: a real server on 127.0.0.1:0 with a temporary SQLite file, each on its own
-//! tokio runtime in its own thread (so a "crash" can drop every task at once, as kill -9
-//! would), and an HTTP client that checks every JSON response against openapi.yaml.
+//! Test harness: a real server on 127.0.0.1:0 with a temporary database (a SQLite file or a
+//! fresh PostgreSQL database, see [`TestDb`] and [`both_stores!`]), each on its own tokio
+//! runtime in its own thread (so a "crash" can drop every task at once, as kill -9 would), and
+//! an HTTP client that checks every JSON response against openapi.yaml.
 
 use serde_json::Value;
 use slopedem::{start, ServiceConfig};
@@ -23,27 +24,115 @@ pub fn sliding_block_with(control: Value) -> String {
     serde_json::to_string(&scene).expect("scene serialises")
 }
 
-/// A fresh temporary directory with a database path in it.
-pub struct TempDb {
-    _dir: tempfile::TempDir,
+/// Which job store a test runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StoreKind {
+    Sqlite,
+    Postgres,
+}
+
+/// The lease of the PostgreSQL test servers: short, so a crashed server's job runs again soon,
+/// yet three renewals long, so a loaded 2-core machine does not lose leases of live servers.
+pub const TEST_LEASE: Duration = Duration::from_secs(5);
+
+/// A fresh database for one test: a SQLite file in a temporary directory, or a new database on
+/// the test PostgreSQL server (see `pg.rs`). `path` is what `--db` takes: the file, or the URL.
+pub struct TestDb {
+    _dir: Option<tempfile::TempDir>,
+    _pg: Option<super::pg::PgDatabase>,
+    pub kind: StoreKind,
     pub path: PathBuf,
 }
 
-impl TempDb {
-    pub fn new() -> TempDb {
+impl TestDb {
+    pub fn sqlite() -> TestDb {
         let dir = tempfile::tempdir().expect("temp dir");
         let path = dir.path().join("slopedem.db");
-        TempDb { _dir: dir, path }
+        TestDb {
+            _dir: Some(dir),
+            _pg: None,
+            kind: StoreKind::Sqlite,
+            path,
+        }
+    }
+
+    /// A new PostgreSQL database; panics (the test fails) when there is no server.
+    pub fn postgres() -> TestDb {
+        let db = super::pg::PgDatabase::create();
+        TestDb {
+            _dir: None,
+            path: PathBuf::from(&db.url),
+            _pg: Some(db),
+            kind: StoreKind::Postgres,
+        }
+    }
+
+    /// The URL of a PostgreSQL test database.
+    pub fn url(&self) -> &str {
+        self.path.to_str().expect("URL is UTF-8")
+    }
+
+    /// Opens the store directly (migrations applied), as a server would.
+    pub async fn open_store(&self) -> slopedem::store::DynStore {
+        let pg = slopedem::store::PgOptions {
+            lease: TEST_LEASE,
+            host: "test-store".into(),
+            max_connections: 8,
+        };
+        slopedem::store::open_db(&self.path, pg)
+            .await
+            .expect("store opens")
+    }
+
+    /// Lets every lease of a running job run out now (PostgreSQL; SQLite has no leases), as if
+    /// `TEST_LEASE` had passed since their server crashed.
+    pub async fn let_leases_run_out(&self) {
+        if self.kind == StoreKind::Postgres {
+            let pool = sqlx::PgPool::connect(self.url()).await.expect("connect");
+            sqlx::query(
+                "UPDATE jobs SET lease_expires_at = now() - interval '1 millisecond' WHERE status = 'running'",
+            )
+            .execute(&pool)
+            .await
+            .expect("expire leases");
+            pool.close().await;
+        }
     }
 }
 
-/// A service config for tests: ephemeral port, fast flushes and polls, one solver thread.
+/// Runs each listed `async fn name(db: TestDb)` once per store, as the tests
+/// `sqlite::name` and `postgres::name`: the same body on both.
+#[macro_export]
+macro_rules! both_stores {
+    ($($name:ident),* $(,)?) => {
+        mod sqlite {
+            $(
+                #[tokio::test]
+                async fn $name() {
+                    super::$name($crate::service::harness::TestDb::sqlite()).await
+                }
+            )*
+        }
+        mod postgres {
+            $(
+                #[tokio::test]
+                async fn $name() {
+                    super::$name($crate::service::harness::TestDb::postgres()).await
+                }
+            )*
+        }
+    };
+}
+
+/// A service config for tests: ephemeral port, fast flushes and polls, one solver thread, a
+/// short lease (PostgreSQL).
 pub fn config(db: &Path) -> ServiceConfig {
     let mut c = ServiceConfig::new(db);
     c.bind = "127.0.0.1:0".to_string();
     c.threads = Some(1);
     c.flush_interval = Duration::from_millis(100);
     c.poll_interval = Duration::from_millis(50);
+    c.lease = TEST_LEASE;
     c
 }
 

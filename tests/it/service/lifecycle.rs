@@ -2,7 +2,7 @@
 //! compare with the solver run in-process (bit for bit) and with the analytic ½·a·t².
 
 use super::harness::{
-    config, in_process, Client, Server, TempDb, SLIDING_BLOCK, SLIDING_BLOCK_EXPECT,
+    config, in_process, Client, Server, TestDb, SLIDING_BLOCK, SLIDING_BLOCK_EXPECT,
 };
 use serde_json::Value;
 use slopedem_solver::analysis::{run, RunOptions};
@@ -23,9 +23,7 @@ fn records(v: &[Value]) -> Vec<EnergyRecord> {
         .collect()
 }
 
-#[tokio::test]
-async fn sliding_block_lifecycle_matches_the_in_process_run_bit_for_bit() {
-    let db = TempDb::new();
+async fn sliding_block_lifecycle_matches_the_in_process_run_bit_for_bit(db: TestDb) {
     let server = Server::start(config(&db.path));
     let c = Client::new(&server);
 
@@ -231,8 +229,7 @@ impl slopedem_solver::analysis::Observer for Collect {
     }
 }
 
-#[tokio::test]
-async fn a_factor_of_safety_job_stores_every_trial_and_the_report() {
+async fn a_factor_of_safety_job_stores_every_trial_and_the_report(db: TestDb) {
     // A cohesive slab on a 30° plane (the FoS physics test's scene), by strength reduction.
     let scene = crate::fos::cohesive_slab_fos_scene().0.to_string();
     let parsed = slopedem_solver::scene::parse_scene(&scene).expect("scene parses");
@@ -248,7 +245,6 @@ async fn a_factor_of_safety_job_stores_every_trial_and_the_report() {
     .expect("run");
     let want_fos = expected.fos.as_ref().expect("fos report");
 
-    let db = TempDb::new();
     let server = Server::start(config(&db.path));
     let client = Client::new(&server);
     let id = client.submit(&scene).await;
@@ -297,9 +293,7 @@ async fn a_factor_of_safety_job_stores_every_trial_and_the_report() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn slope_scenes_run_through_the_service_with_kinematics_and_fos() {
-    let db = TempDb::new();
+async fn slope_scenes_run_through_the_service_with_kinematics_and_fos(db: TestDb) {
     let server = Server::start(config(&db.path));
     let c = Client::new(&server);
 
@@ -352,3 +346,9 @@ async fn slope_scenes_run_through_the_service_with_kinematics_and_fos() {
     );
     server.shutdown();
 }
+
+crate::both_stores!(
+    a_factor_of_safety_job_stores_every_trial_and_the_report,
+    sliding_block_lifecycle_matches_the_in_process_run_bit_for_bit,
+    slope_scenes_run_through_the_service_with_kinematics_and_fos,
+);

@@ -1,13 +1,11 @@
 //! 50 submissions from 8 concurrent clients: every job finishes, none lost or duplicated.
 
-use super::harness::{config, sliding_block_with, Client, Server, TempDb};
+use super::harness::{config, sliding_block_with, Client, Server, TestDb};
 use serde_json::json;
 use std::collections::BTreeSet;
 use std::time::Duration;
 
-#[tokio::test]
-async fn fifty_concurrent_submissions_all_finish_once() {
-    let db = TempDb::new();
+async fn fifty_concurrent_submissions_all_finish_once(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 2;
     let server = Server::start(cfg);
@@ -107,3 +105,5 @@ async fn fifty_concurrent_submissions_all_finish_once() {
     assert_eq!(listed.iter().cloned().collect::<BTreeSet<_>>(), unique);
     server.shutdown();
 }
+
+crate::both_stores!(fifty_concurrent_submissions_all_finish_once,);

@@ -1,7 +1,7 @@
 //! openapi.yaml describes exactly the routes the router serves, its references resolve, and
 //! every route answers (with a documented response) on a live server.
 
-use super::harness::{config, spec, Client, Server, TempDb};
+use super::harness::{config, spec, Client, Server, TestDb};
 use serde_json::Value;
 use slopedem::http::route_table;
 use std::collections::BTreeSet;
@@ -116,9 +116,7 @@ fn every_reference_resolves_and_every_operation_documents_its_parameters_and_err
 
 /// Every route answers on a live server with a response openapi.yaml documents (the
 /// harness checks each body against its schema).
-#[tokio::test]
-async fn every_route_answers_with_a_documented_response() {
-    let db = TempDb::new();
+async fn every_route_answers_with_a_documented_response(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -153,3 +151,5 @@ async fn every_route_answers_with_a_documented_response() {
     );
     server.shutdown();
 }
+
+crate::both_stores!(every_route_answers_with_a_documented_response,);

@@ -2,7 +2,7 @@
 //! and after `kill -9` the next server finishes the job with clean history.
 
 use super::faults::{endless_scene, scene_taking};
-use super::harness::{config, Client, Server, TempDb};
+use super::harness::{config, Client, Server, TestDb};
 use slopedem_solver::analysis::{run, NoObserver, RunOptions};
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -26,6 +26,8 @@ impl ServeProcess {
                 "1",
                 "--threads",
                 "1",
+                "--lease-seconds",
+                "5",
                 "--db",
             ])
             .arg(db)
@@ -94,9 +96,7 @@ async fn wait_running_with_history(c: &Client, id: &str) {
     }
 }
 
-#[tokio::test]
-async fn sigterm_requeues_the_running_job_and_exits_zero() {
-    let db = TempDb::new();
+async fn sigterm_requeues_the_running_job_and_exits_zero(db: TestDb) {
     let mut serve = ServeProcess::start(&db.path);
     let c = Client::for_url(&serve.url);
     assert_eq!(c.get("/healthz", &[], "").await.status, 200);
@@ -125,9 +125,7 @@ async fn sigterm_requeues_the_running_job_and_exits_zero() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn after_kill_9_the_next_server_finishes_the_job_with_clean_history() {
-    let db = TempDb::new();
+async fn after_kill_9_the_next_server_finishes_the_job_with_clean_history(db: TestDb) {
     let scene = scene_taking(1.0);
     let mut serve = ServeProcess::start(&db.path);
     let c = Client::for_url(&serve.url);
@@ -194,3 +192,8 @@ fn bench_http_prints_one_json_line_with_rates_and_store_timings() {
     assert_eq!(line["energy_store"]["records"], 20000);
     assert!(line["energy_store"]["read_seconds"].as_f64().unwrap() > 0.0);
 }
+
+crate::both_stores!(
+    sigterm_requeues_the_running_job_and_exits_zero,
+    after_kill_9_the_next_server_finishes_the_job_with_clean_history,
+);

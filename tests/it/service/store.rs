@@ -1,13 +1,12 @@
-//! The store on its own (a temp-file SQLite database): claims, fencing, recovery, attempts,
+//! The store on its own (a temp-file SQLite database, or a fresh PostgreSQL one): claims, fencing, recovery, attempts,
 //! and that a reader never sees half a batch.
 
-use super::harness::{TempDb, SLIDING_BLOCK};
+use super::harness::{TestDb, SLIDING_BLOCK};
 use slopedem::store::{
-    EnergyQuery, Finish, JobProgress, JobStatus, JobStore, LeaseState, NewJob, ProgressBatch,
-    Requeued, SlideTransition, SqliteStore, Submitted, MAX_ATTEMPTS,
+    DynStore, EnergyQuery, Finish, JobProgress, JobStatus, LeaseState, NewJob, ProgressBatch,
+    Requeued, SlideTransition, Submitted, MAX_ATTEMPTS,
 };
 use slopedem_solver::result::EnergyRecord;
-use std::sync::Arc;
 use uuid::Uuid;
 
 fn new_job(key: Option<&str>) -> NewJob {
@@ -46,7 +45,7 @@ fn batch(steps: std::ops::Range<u64>) -> ProgressBatch {
     }
 }
 
-async fn energy_count(store: &SqliteStore, id: Uuid) -> usize {
+async fn energy_count(store: &DynStore, id: Uuid) -> usize {
     store
         .energy(
             id,
@@ -62,10 +61,10 @@ async fn energy_count(store: &SqliteStore, id: Uuid) -> usize {
         .len()
 }
 
-#[tokio::test]
-async fn a_job_interrupted_three_times_stays_failed_and_partial_rows_go_with_each_requeue() {
-    let db = TempDb::new();
-    let store = SqliteStore::open(&db.path).await.unwrap();
+async fn a_job_interrupted_three_times_stays_failed_and_partial_rows_go_with_each_requeue(
+    db: TestDb,
+) {
+    let store = db.open_store().await;
     let Submitted::Created(job) = store.submit(new_job(None)).await.unwrap() else {
         panic!("created")
     };
@@ -87,7 +86,9 @@ async fn a_job_interrupted_three_times_stays_failed_and_partial_rows_go_with_eac
             }
         );
         assert_eq!(energy_count(&store, job.id).await, 10);
-        // The server "crashes" here; the next start recovers.
+        // The server "crashes" here; the next start recovers (on PostgreSQL, once the lease
+        // has run out).
+        db.let_leases_run_out().await;
         let recovery = store.recover_interrupted().await.unwrap();
         let now = store.job(job.id).await.unwrap().unwrap();
         if attempt < MAX_ATTEMPTS {
@@ -136,10 +137,8 @@ async fn a_job_interrupted_three_times_stays_failed_and_partial_rows_go_with_eac
     );
 }
 
-#[tokio::test]
-async fn requeue_after_a_store_error_counts_and_after_shutdown_does_not() {
-    let db = TempDb::new();
-    let store = SqliteStore::open(&db.path).await.unwrap();
+async fn requeue_after_a_store_error_counts_and_after_shutdown_does_not(db: TestDb) {
+    let store = db.open_store().await;
     let Submitted::Created(job) = store.submit(new_job(Some("k"))).await.unwrap() else {
         panic!()
     };
@@ -173,11 +172,9 @@ async fn requeue_after_a_store_error_counts_and_after_shutdown_does_not() {
     );
 }
 
-#[tokio::test]
-async fn two_stores_claiming_at_once_never_share_a_job() {
-    let db = TempDb::new();
-    let a = Arc::new(SqliteStore::open(&db.path).await.unwrap());
-    let b = Arc::new(SqliteStore::open(&db.path).await.unwrap());
+async fn two_stores_claiming_at_once_never_share_a_job(db: TestDb) {
+    let a = db.open_store().await;
+    let b = db.open_store().await;
     for _ in 0..40 {
         a.submit(new_job(None)).await.unwrap();
     }
@@ -201,10 +198,8 @@ async fn two_stores_claiming_at_once_never_share_a_job() {
     assert_eq!((n, all.len()), (40, 40));
 }
 
-#[tokio::test]
-async fn readers_never_see_half_a_batch_and_floats_round_trip_exactly() {
-    let db = TempDb::new();
-    let store = Arc::new(SqliteStore::open(&db.path).await.unwrap());
+async fn readers_never_see_half_a_batch_and_floats_round_trip_exactly(db: TestDb) {
+    let store = db.open_store().await;
     let Submitted::Created(job) = store.submit(new_job(None)).await.unwrap() else {
         panic!()
     };
@@ -273,3 +268,10 @@ async fn readers_never_see_half_a_batch_and_floats_round_trip_exactly() {
         assert_eq!(flags[1].sliding, want, "step {step}");
     }
 }
+
+crate::both_stores!(
+    a_job_interrupted_three_times_stays_failed_and_partial_rows_go_with_each_requeue,
+    requeue_after_a_store_error_counts_and_after_shutdown_does_not,
+    two_stores_claiming_at_once_never_share_a_job,
+    readers_never_see_half_a_batch_and_floats_round_trip_exactly,
+);
