@@ -58,9 +58,14 @@ CREATE TABLE leases (
 
 CREATE INDEX leases_by_job ON leases (job, token);
 
+-- The history tables (energy, slide_flags, blocks) carry no foreign key: a per-row
+-- referential check more than halves the bulk insert rate. Their rows are only ever written in
+-- a transaction that has just updated the job's row under the lease fence (so the job exists
+-- and is locked), and jobs are never deleted.
+
 -- Energy records as the solver emits them, written in batches while the job runs.
 CREATE TABLE energy (
-    job                BIGINT NOT NULL REFERENCES jobs (seq) ON DELETE CASCADE,
+    job                BIGINT NOT NULL,
     trial              BIGINT NOT NULL,
     step               BIGINT NOT NULL,
     time               DOUBLE PRECISION NOT NULL,
@@ -72,7 +77,7 @@ CREATE TABLE energy (
 
 -- Slide-flag transitions (the flag at step N is the last transition at or before N).
 CREATE TABLE slide_flags (
-    job         BIGINT  NOT NULL REFERENCES jobs (seq) ON DELETE CASCADE,
+    job         BIGINT  NOT NULL,
     trial       BIGINT  NOT NULL,
     block_index BIGINT  NOT NULL,
     step        BIGINT  NOT NULL,
@@ -83,7 +88,7 @@ CREATE TABLE slide_flags (
 
 -- Final state of every block of a finished job.
 CREATE TABLE blocks (
-    job                BIGINT  NOT NULL REFERENCES jobs (seq) ON DELETE CASCADE,
+    job                BIGINT  NOT NULL,
     block_index        BIGINT  NOT NULL,
     block_id           TEXT    NOT NULL,
     fixed              BOOLEAN NOT NULL,
