@@ -17,7 +17,8 @@ pub const DEFAULT_DB: &str = "slopedem-data/slopedem.db";
 /// Flags of `slopedem serve`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ServeArgs {
-    /// SQLite database file, created if missing.
+    /// SQLite database file, created if missing; or a PostgreSQL URL
+    /// (`postgres://USER:PASSWORD@HOST:PORT/DATABASE`) shared by any number of servers.
     #[arg(long, env = "SLOPEDEM_DB", default_value = DEFAULT_DB)]
     pub db: PathBuf,
     /// Address to bind (use 0.0.0.0:8080 in a container).
@@ -57,6 +58,14 @@ pub struct ServeArgs {
     /// 10 s for a slot, then get 503 `too_many_submissions`.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub max_concurrent_submits: u32,
+    /// PostgreSQL only: how long a claimed job stays this server's without renewal (renewed
+    /// three times per lease while it runs); a job whose server died runs again elsewhere once
+    /// its lease has run out.
+    #[arg(long, env = "SLOPEDEM_LEASE_SECONDS", default_value_t = 30.0, value_parser = positive_seconds)]
+    pub lease_seconds: f64,
+    /// PostgreSQL only: this server's name in the lease records (default: hostname-pid).
+    #[arg(long, env = "SLOPEDEM_HOST_ID")]
+    pub host_id: Option<String>,
 }
 
 fn positive_seconds(s: &str) -> Result<f64, String> {
@@ -69,7 +78,7 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
 /// Everything [`start`] needs; [`ServiceConfig::new`] gives the defaults of `slopedem serve`.
 #[derive(Debug, Clone)]
 pub struct ServiceConfig {
-    /// SQLite database file.
+    /// SQLite database file, or a PostgreSQL URL (`postgres://…`).
     pub db: PathBuf,
     /// Address to bind; port 0 picks a free one (see [`RunningService::addr`]).
     pub bind: String,
@@ -101,6 +110,10 @@ pub struct ServiceConfig {
     pub submit_queue_wait: Duration,
     /// When commits reach the disk (always [`store::Durability::Full`] for `serve`).
     pub durability: store::Durability,
+    /// PostgreSQL: how long a claim holds without renewal.
+    pub lease: Duration,
+    /// PostgreSQL: this server's name in the lease records (None: hostname-pid).
+    pub host_id: Option<String>,
 }
 
 impl ServiceConfig {
@@ -123,6 +136,8 @@ impl ServiceConfig {
             max_concurrent_submits: 2,
             submit_queue_wait: Duration::from_secs(10),
             durability: store::Durability::Full,
+            lease: Duration::from_secs(30),
+            host_id: None,
         }
     }
 }
@@ -141,6 +156,8 @@ impl From<ServeArgs> for ServiceConfig {
             idle_timeout: Duration::from_secs_f64(a.idle_timeout_secs),
             max_connections: a.max_connections as usize,
             max_concurrent_submits: a.max_concurrent_submits as usize,
+            lease: Duration::from_secs_f64(a.lease_seconds),
+            host_id: a.host_id.filter(|h| !h.is_empty()),
             ..ServiceConfig::new(a.db)
         }
     }
@@ -151,8 +168,9 @@ impl From<ServeArgs> for ServiceConfig {
 /// runtime ends (and releases the database lock).
 pub struct RunningService {
     addr: SocketAddr,
-    /// Held while the service runs: one server per database file.
-    _db_lock: std::fs::File,
+    /// Held while the service runs: one server per SQLite file (None on PostgreSQL, which
+    /// any number of servers share).
+    _db_lock: Option<std::fs::File>,
     store: store::DynStore,
     stopping: Arc<AtomicBool>,
     stop_tx: watch::Sender<bool>,
@@ -190,13 +208,31 @@ impl RunningService {
 /// requeues jobs a crashed server left running, binds the address and starts the HTTP server
 /// and the workers.
 pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
-    if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let db_lock = lock_database(&config.db)?;
-    let store = store::open_with(&config.db, config.durability)
+    let postgres = store::is_postgres(&config.db);
+    let shown = if postgres {
+        redact_url(&config.db.to_string_lossy())
+    } else {
+        config.db.display().to_string()
+    };
+    let db_lock = if postgres {
+        None
+    } else {
+        if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        Some(lock_database(&config.db)?)
+    };
+    let pg = store::PgOptions {
+        lease: config.lease,
+        host: config
+            .host_id
+            .clone()
+            .unwrap_or_else(store::postgres::default_host_id),
+        max_connections: (config.workers as u32 + 8).min(64),
+    };
+    let store = store::open_db(&config.db, pg, config.durability)
         .await
-        .with_context(|| format!("opening {}", config.db.display()))?;
+        .with_context(|| format!("opening {shown}"))?;
     let recovery = store
         .recover_interrupted()
         .await
@@ -245,7 +281,7 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
         stopping.clone(),
         stop_rx,
     );
-    tracing::info!(%addr, db = %config.db.display(), workers = config.workers, threads, "slopedem service started");
+    tracing::info!(%addr, db = %shown, workers = config.workers, threads, "slopedem service started");
     Ok(RunningService {
         _db_lock: db_lock,
         addr,
@@ -255,6 +291,18 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
         server,
         workers,
     })
+}
+
+/// A database URL without its password, for logs and errors.
+fn redact_url(url: &str) -> String {
+    match (url.find("://"), url.rfind('@')) {
+        (Some(scheme), Some(at)) if at > scheme => {
+            let user_info = &url[scheme + 3..at];
+            let user = user_info.split(':').next().unwrap_or("");
+            format!("{}{user}:***{}", &url[..scheme + 3], &url[at..])
+        }
+        _ => url.to_string(),
+    }
 }
 
 /// Takes an exclusive lock on `<db>.lock`: start-up recovery requeues every `running` job,
