@@ -8,6 +8,7 @@
 //! then integrating). Nothing is searched, hashed or allocated inside a step.
 
 mod damping;
+pub mod equilibrium;
 mod integrate;
 mod kernel;
 mod lanes;
