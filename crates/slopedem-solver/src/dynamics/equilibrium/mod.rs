@@ -7,7 +7,7 @@
 //! its centroid, world frame. An LP's relative displacement is
 //! d = (u_a + θ_a × r_a) − (u_b + θ_b × r_b) at its two material points, the force it puts on
 //! b is K_l·d with K_l = kn·Ai·n·nᵀ + ks·Ai·(I − n·nᵀ), and the stiffness K is assembled from the
-//! model's LP arrays ([`system`]). The right-hand side is the per-block external force and
+//! model's LP arrays. The right-hand side is the per-block external force and
 //! moment ([`StaticLoads`]; gravity m·g today, every later static load through the same
 //! vectors) plus the contact forces already present in the given state (initial overlaps,
 //! stored shear).
@@ -138,9 +138,12 @@ pub struct EquilibriumOptions {
     pub method: MethodChoice,
     /// Largest Cholesky factor `Auto` accepts, bytes (8 per stored value of L, as estimated
     /// from the symbolic factorisation of the block graph, 36 values per off-diagonal 6×6
-    /// block). Default 1 GiB: on this project's 2-core, 24 GiB machines that keeps the
-    /// factorisation of a cube grid of about 3·10⁴ blocks (a 30³ grid needs ~0.4 GB) and
-    /// sends 10⁵ blocks (several GB of fill, and ~10¹² flops) to PCG.
+    /// block). Default 128 MiB. The factor's fill and flops grow faster than PCG's cost on
+    /// three-dimensional block assemblies: measured on cube grids on this project's 2-core
+    /// machines, 10³ blocks factor to 13 MB in 0.2 s, but 22³ (10⁴) to 0.5 GB in ~16 s
+    /// wall under load, where PCG takes ~250 iterations and a few seconds; so the factor is
+    /// kept for models up to a few thousand blocks (and for any model whose graph is thin:
+    /// slopes, columns), and large blocky volumes go to PCG.
     pub max_factor_bytes: usize,
     /// PCG stops when ‖f − K·u‖ ≤ `tolerance`·‖f‖ (recursive residual). Default 1e-12.
     pub tolerance: f64,
@@ -165,7 +168,7 @@ impl Default for EquilibriumOptions {
     fn default() -> Self {
         EquilibriumOptions {
             method: MethodChoice::Auto,
-            max_factor_bytes: 1 << 30,
+            max_factor_bytes: 128 << 20,
             tolerance: 1e-12,
             max_iterations: 100_000,
             accept_residual: 1e-8,

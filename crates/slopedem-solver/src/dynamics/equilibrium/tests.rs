@@ -583,6 +583,16 @@ fn equilibrium_of_the_examples_has_a_small_residual() {
     }
 }
 
+/// User + system CPU seconds of this process.
+fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: as above; RUSAGE_SELF is a valid target.
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut r) };
+    let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
+    t(r.ru_utime) + t(r.ru_stime)
+}
+
 /// `bench grid`-style cube grids on a fixed base (unit cubes, ρ 2600, kn 1e10, ks 5e9):
 /// prints set-up and solve times, method, residual and memory. Sizes from
 /// `EQ_GRID` (comma-separated edge counts, default "10,30"); `EQ_METHOD` = auto|cholesky|pcg.
@@ -632,11 +642,13 @@ fn equilibrium_grid_timing() {
         drop(scene);
         let rss0 = crate::memory::rss_bytes();
         let loads = StaticLoads::gravity(&m);
+        let cpu0 = cpu_seconds();
         let eq = settle_equilibrium(&mut m, &loads, &opts(method)).unwrap();
+        let cpu = cpu_seconds() - cpu0;
         let peak = crate::memory::peak_rss_bytes();
         let (hb, hc, hl) = m.heap_bytes();
         eprintln!(
-            "grid {n}^3: {} blocks, {} contacts, {} LPs; set-up {setup:.2} s; {} in {:.2} s ({} PCG iterations, {} corrections), residual {:.2e}, imbalance {:.1e}, max displacement {:.4e} m; estimated factor {:.0} MB, factor {:.0} MB; model {:.0} MB, RSS before solve {:.0} MB, peak RSS {:.0} MB",
+            "grid {n}^3: {} blocks, {} contacts, {} LPs; set-up {setup:.2} s; {} in {:.2} s wall, {cpu:.2} s CPU ({} PCG iterations, {} corrections), residual {:.2e}, imbalance {:.1e}, max displacement {:.4e} m; estimated factor {:.0} MB, factor {:.0} MB; model {:.0} MB, RSS before solve {:.0} MB, peak RSS {:.0} MB",
             m.blocks.n_free,
             m.n_contacts(),
             m.n_lps(),
