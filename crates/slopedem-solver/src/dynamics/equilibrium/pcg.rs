@@ -126,8 +126,9 @@ pub(crate) fn solve(
     let mut p = z.clone();
     let mut rz = dot(&r, &z);
     let mut rn = nf;
+    let mut scratch = Vec::new();
     for it in 1..=opts.max_iterations {
-        sys.apply(m, &p, &mut q);
+        sys.apply_with(m, &p, &mut q, &mut scratch);
         let pq = dot(&p, &q);
         // A direction of zero or negative energy: a mechanism, relative to the preconditioned
         // norm of the same direction.

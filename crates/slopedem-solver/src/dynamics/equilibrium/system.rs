@@ -9,6 +9,8 @@ use super::super::v3::{add, dot, mat_vec, scale, sub};
 use super::{cross, StaticLoads};
 use rayon::prelude::*;
 
+/// The turn of a block that has not turned.
+const IDENTITY: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 /// No unknowns (fixed or unsupported block).
 pub(crate) const NONE: u32 = u32::MAX;
 /// Contacts per parallel task (fixed, so sums never depend on the thread count).
@@ -212,8 +214,14 @@ impl System {
 
     /// y = K·x, matrix-free over the LP arrays at `m`'s current state.
     pub fn apply(&self, m: &Model, x: &[f64], y: &mut [f64]) {
+        self.apply_with(m, x, y, &mut Vec::new());
+    }
+
+    /// [`System::apply`] with a caller-kept per-contact buffer (reused across PCG
+    /// iterations, so that no iteration allocates).
+    pub fn apply_with(&self, m: &Model, x: &[f64], y: &mut [f64], out: &mut Vec<[f64; 9]>) {
         let nc = m.n_contacts();
-        let mut out = vec![[0.0f64; 9]; nc];
+        out.resize(nc, [0.0; 9]);
         let get = |i: usize| -> ([f64; 3], [f64; 3]) {
             match self.slot(i) {
                 Some(s) => (
@@ -224,7 +232,7 @@ impl System {
             }
         };
         let chunks = &self.chunks;
-        let mut rest: &mut [[f64; 9]] = &mut out;
+        let mut rest: &mut [[f64; 9]] = out;
         let mut parts = Vec::with_capacity(chunks.len());
         for k in 0..chunks.len() - 1 {
             let (h, t) = rest.split_at_mut(chunks[k + 1] - chunks[k]);
@@ -244,13 +252,21 @@ impl System {
                 let (ta, tb, n, db) = frame(m, c);
                 let (kn, ks) = (m.contacts.kn[c], m.contacts.ks[c]);
                 let du = sub(ua, ub);
+                // At set-up (the usual case) neither block has turned: the arms are the
+                // stored ones, without the two matrix products.
+                let unturned = ta == IDENTITY && tb == IDENTITY;
                 let (mut f, mut ma, mut mb) = ([0.0; 3], [0.0; 3], [0.0; 3]);
                 for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
                     let area = m.lps.area[l];
                     if area <= 0.0 {
                         continue;
                     }
-                    let (ra, rb) = arms(m, l, &ta, &tb, db);
+                    let (ra, rb) = if unturned {
+                        let r = m.lps.arm(l);
+                        (r, add(r, db))
+                    } else {
+                        arms(m, l, &ta, &tb, db)
+                    };
                     let d = add(du, sub(cross(wa, ra), cross(wb, rb)));
                     let fl = spring(kn * area, ks * area, n, d);
                     f = add(f, fl);
