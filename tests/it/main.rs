@@ -6,3 +6,4 @@ mod physics;
 mod scene_errors;
 mod service;
 mod slope;
+mod verdicts;

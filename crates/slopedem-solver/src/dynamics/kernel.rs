@@ -51,7 +51,7 @@ struct Ctx<'a> {
     c_ks: &'a [f64],
     tan_phi: &'a [f64],
     lp_start: &'a [u32],
-    loaded_gap: &'a [f64],
+    roundoff_gap: &'a [f64],
     arm: &'a [Vec<f64>; 3],
     area: &'a [f64],
     cn: &'a [f64],
@@ -143,14 +143,14 @@ macro_rules! lane_group {
         let dz = s(g.dx0[2]).add(aaz).sub(abz);
         let delta = nx.mul(dx).add(ny.mul(dy)).add(nz.mul(dz));
         let fn_el = knl.mul(delta);
-        // With cohesion or tension kept, an LP opens (and loses them for good) only when the
-        // spring pulls harder than its tensile strength and the gap is beyond the round-off
-        // floor of the geometry: a face pair built coplanar has gaps of ~1e-16 m at set-up,
-        // which must not break a bond that is physically closed.
+        // An LP opens when its spring would pull harder than its tensile strength (zero
+        // without tension) and its gap is beyond the round-off floor of the geometry: a
+        // rounding error of δ neither opens a touching LP nor breaks a bond (contract: faces
+        // that touch are closed and bonded). Both kernels use the same rule.
         let open: $M = if COH {
-            fn_el.lt(zero.sub(ten)).and(delta.lt(s(-g.gap_min)))
+            fn_el.lt(zero.sub(ten)).and(delta.lt(s(-g.roundoff)))
         } else {
-            delta.lt(zero)
+            delta.lt(s(-g.roundoff))
         };
         // Relative velocity of b's material point with respect to a's.
         let (vx, vy, vz) = if ROT {
@@ -189,7 +189,13 @@ macro_rules! lane_group {
         fsx = fsx.sub(tx.mul(kdt));
         fsy = fsy.sub(ty.mul(kdt));
         fsz = fsz.sub(tz.mul(kdt));
-        let limit = coh.add(s(g.mu).mul(fn_el.max(zero)));
+        // Mohr–Coulomb with the spring's normal force, tension negative down to −t·Ai
+        // (contract; as 3DEC and UDEC): c·Ai + tan φ·Fn, never below zero.
+        let limit = if COH {
+            coh.add(s(g.mu).mul(fn_el.max(zero.sub(ten)))).max(zero)
+        } else {
+            s(g.mu).mul(fn_el.max(zero))
+        };
         let s2 = fsx.mul(fsx).add(fsy.mul(fsy)).add(fsz.mul(fsz));
         let slip: $M = s2.gt(limit.mul(limit));
         let keep = $V::select(open, zero, one);
@@ -212,7 +218,7 @@ macro_rules! lane_group {
         let fn_eff = if COH {
             fn_el.max(zero.sub(ten)).mul(keep)
         } else {
-            fn_el.mul(keep)
+            fn_el.max(zero).mul(keep)
         };
         let (mut fx, mut fy, mut fz) = (
             nx.mul(fn_eff).add(fsx),
@@ -292,7 +298,7 @@ macro_rules! lane_group {
                 if real {
                     $sums.elastic += 0.5 * fn_eff[q] * delta[q] + 0.5 * ss * ks_inv;
                 }
-                let loaded = real && !open[q] && delta[q].abs() > g.gap_min;
+                let loaded = real && !open[q] && delta[q].abs() > g.roundoff;
                 $sums.loaded += loaded as u32;
                 $sums.slipping += (loaded && slip[q]) as u32;
             }
@@ -315,7 +321,7 @@ struct ContactFrame {
     wa: [f64; 3],
     wb: [f64; 3],
     mu: f64,
-    gap_min: f64,
+    roundoff: f64,
 }
 
 /// Per-contact sums over its LPs.
@@ -382,7 +388,7 @@ macro_rules! chunk_body {
                 wa: if ROT { x.omega[ia] } else { [0.0; 3] },
                 wb,
                 mu: x.tan_phi[ci],
-                gap_min: x.loaded_gap[ci],
+                roundoff: x.roundoff_gap[ci],
             };
             let mut sums = Sums::default();
             let mut l = x.lp_start[ci] as usize;
@@ -460,7 +466,7 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
         c_ks: &c.ks,
         tan_phi: &c.tan_phi,
         lp_start: &c.lp_start,
-        loaded_gap: &c.loaded_gap,
+        roundoff_gap: &c.roundoff_gap,
         arm: &lp.arm,
         area: &lp.area,
         cn: &lp.cn,

@@ -73,8 +73,11 @@ pub struct Contacts {
     pub ks: Vec<f64>,
     /// tan φ of the contact's joint.
     pub tan_phi: Vec<f64>,
-    /// Penetration below which an LP does not count as loaded for the sliding rule, m.
-    pub loaded_gap: Vec<f64>,
+    /// The round-off floor of an LP's gap, m: the rounding error of δ from the contact's
+    /// coordinates and arms (64·ε·(|x_a| + |x_b| + |arm_b| + √A)). An LP opens only beyond
+    /// it, and counts as loaded for the sliding rule only beyond it; nothing physical is this
+    /// small, so no verdict depends on a fixed length (issue 12).
+    pub roundoff_gap: Vec<f64>,
     /// LP ranges, length n_contacts + 1.
     pub lp_start: Vec<u32>,
     /// Output of the contact pass: total force on b, N.
@@ -109,7 +112,7 @@ impl Contacts {
         self.kn.reserve_exact(n);
         self.ks.reserve_exact(n);
         self.tan_phi.reserve_exact(n);
-        self.loaded_gap.reserve_exact(n);
+        self.roundoff_gap.reserve_exact(n);
         self.lp_start.reserve_exact(n + 1);
         self.joint.reserve_exact(n);
     }
@@ -270,7 +273,7 @@ impl Model {
             + v(&c.kn)
             + v(&c.ks)
             + v(&c.tan_phi)
-            + v(&c.loaded_gap)
+            + v(&c.roundoff_gap)
             + v(&c.lp_start)
             + v(&c.force)
             + v(&c.moment_a)

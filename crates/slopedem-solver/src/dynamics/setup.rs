@@ -298,15 +298,23 @@ pub fn build_from_blocks(
         contacts.a.push(ma as u32);
         contacts.b.push(mb as u32);
         contacts.normal.push(n);
-        // b's material point of an LP at p (on a's face) is p + n·gap.
-        contacts.arm_b.push(v3::add(
-            v3::sub(blocks.pos[ma], blocks.pos[mb]),
-            v3::scale(n, f.gap),
-        ));
+        // b's material point of an LP at p (on a's face) is p + n·gap for an open gap beyond
+        // the coplanarity tolerance (it carries nothing until it closes); faces coplanar
+        // within the tolerance touch: their springs start unloaded, δ = 0 exactly, whatever
+        // the set-up round-off or a gap or overlap inside the tolerance (contract "Contacts").
+        let offset = v3::sub(blocks.pos[ma], blocks.pos[mb]);
+        let arm_b = if f.gap > scene.contacts.tolerance {
+            v3::add(offset, v3::scale(n, f.gap))
+        } else {
+            offset
+        };
+        contacts.arm_b.push(arm_b);
         contacts.kn.push(law.kn);
         contacts.ks.push(law.ks);
         contacts.tan_phi.push(law.tan_phi);
-        contacts.loaded_gap.push(1e-9 * f.area.sqrt());
+        contacts
+            .roundoff_gap
+            .push(roundoff_gap(blocks.pos[ma], blocks.pos[mb], arm_b, f.area));
         contacts.joint.push(j);
         let m_eff = match (ma < n_free, mb < n_free) {
             (true, true) => {
@@ -618,6 +626,13 @@ fn middle_axis(m: [f64; 3]) -> u8 {
     let mut idx = [0usize, 1, 2];
     idx.sort_by(|&a, &b| m[a].total_cmp(&m[b]));
     idx[1] as u8
+}
+
+/// The rounding error of an LP's gap (see `Contacts::roundoff_gap`), m: δ is a sum of
+/// products of coordinates of these magnitudes, each rounded at ε relative.
+fn roundoff_gap(pos_a: [f64; 3], pos_b: [f64; 3], arm_b: [f64; 3], area: f64) -> f64 {
+    let norm = |v: [f64; 3]| v3::dot(v, v).sqrt();
+    64.0 * f64::EPSILON * (norm(pos_a) + norm(pos_b) + norm(arm_b) + area.sqrt())
 }
 
 /// Hands the heap pages freed with the polyhedra (a million small allocations for a 100³

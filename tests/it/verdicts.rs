@@ -1,0 +1,216 @@
+//! Verdicts that hold at any joint stiffness (issue 12): each test names the numbered item it
+//! covers and compares with a formula computed here.
+
+use super::physics::{incline, run_value};
+use serde_json::json;
+use slopedem_solver::result::{BlockResult, Outcome, ResultDoc};
+
+const G: f64 = 9.81;
+const RHO: f64 = 2600.0;
+
+fn block<'a>(r: &'a ResultDoc, id: &str) -> &'a BlockResult {
+    r.blocks.iter().find(|b| b.id == id).expect("block")
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// A b×b×h slab bonded under a fixed roof, gravity `tilt` off the face normal, so the joint
+/// carries a tension W·cos(tilt) and a shear W·sin(tilt). Cohesion and tensile strength are
+/// given as multiples of D = W·cos(tilt)/A (the tension per area).
+fn hanging_slab(tilt_deg: f64, c_over_d: f64, t_over_d: f64, phi_deg: f64) -> serde_json::Value {
+    let (b, h) = (2.0, 0.1);
+    let t = tilt_deg.to_radians();
+    let w = RHO * G * b * b * h;
+    let d = w * t.cos() / (b * b);
+    json!({
+        "version": 1,
+        "label": "hanging slab",
+        "gravity": [G * t.sin(), 0.0, -G * t.cos()],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": phi_deg,
+                               "cohesion": c_over_d * d, "tensile_strength": t_over_d * d}},
+        "blocks": [
+            {"id": "roof", "material": "rock", "fixed": true,
+             "box": {"center": [0, 0, 0.5], "size": [10, 10, 1]}},
+            {"id": "slab", "material": "rock",
+             "box": {"center": [0, 0, -h / 2.0], "size": [b, b, h]}}
+        ],
+        "control": {"duration": 0.3, "record_every": 50}
+    })
+}
+
+/// Item 5: the Coulomb strength uses the spring's normal force, tension negative down to
+/// −t·A: c·A + tan φ·Fn. With tan φ = 2 and a tension equal to the shear demand D·A,
+/// the factor of safety is (c − 2·D)/D: 0.5 at c = 2.5·D, so it falls; the old rule
+/// c·A + tan φ·max(Fn, 0) gave 2.5 and held it. At c = 12·D it hangs: the start at rest
+/// overshoots the loads (the LP tension peaks near 3.2·D, hence t = 10·D), and
+/// (12 − 2·3.2)·D still exceeds the shear's peak 2·D.
+#[test]
+fn tension_reduces_the_coulomb_strength() {
+    let phi = 2f64.atan().to_degrees();
+    for (c_over_d, holds) in [(2.5, false), (12.0, true)] {
+        let fs = (c_over_d - 2.0) / 1.0;
+        let r = run_value(&hanging_slab(45.0, c_over_d, 10.0, phi), Some(1));
+        let d = norm(block(&r, "slab").displacement);
+        println!(
+            "c/D {c_over_d}: FS {fs}, displacement {d:.3e} m, outcome {:?}",
+            r.outcome
+        );
+        assert!(fs < 1.0 || holds, "test set-up: FS {fs}");
+        if holds {
+            assert!(d < 1e-4, "FS {fs} must hold: moved {d} m");
+        } else {
+            // Falls away: at least a quarter of free fall over the run.
+            assert!(
+                d > 0.25 * 0.5 * G * r.time * r.time,
+                "FS {fs} must fail: moved {d} m"
+            );
+        }
+    }
+}
+
+/// Items 4 and 12: faces coplanar within `contacts.tolerance` touch; their springs start
+/// unloaded whatever the gap inside the tolerance. A block 0.5 µm above its base (tolerance
+/// 1e-6 m), bonded with cohesion enough to hold it on an incline it would slide down
+/// without cohesion, keeps its bond: it neither diverges (tension 1 MPa pulled across the gap
+/// before) nor slides (cohesion only, the gap opened the LPs at step 0 before).
+#[test]
+fn a_gap_inside_the_tolerance_starts_touching_and_bonded() {
+    for tension in [1e6, 0.0] {
+        let mut v = incline(30.0, 20.0, 1.0, 1.0, 1e10, 5e9);
+        v["joints"]["default"]["cohesion"] = json!(1e5);
+        v["joints"]["default"]["tensile_strength"] = json!(tension);
+        v["blocks"][1]["box"]["center"] = json!([0.0, 0.0, 0.5 + 0.5e-6]);
+        let r = run_value(&v, Some(1));
+        let b = block(&r, "b1");
+        // Cohesive capacity 1e5 N against a drive of W·(sin30 − tan20·cos30) ≈ 4.7e3 N.
+        println!(
+            "t {tension:e}: outcome {:?}, displacement {:?}",
+            r.outcome, b.displacement
+        );
+        assert_ne!(r.outcome, Outcome::Diverged, "t {tension}");
+        assert!(
+            norm(b.displacement) < 1e-4,
+            "t {tension}: moved {:?}",
+            b.displacement
+        );
+        assert!(!b.sliding, "t {tension}: flagged sliding");
+    }
+}
+
+/// Item 11: a bond opens at a real separation, however small, beyond the round-off of the
+/// geometry. A 1 m cube on a 30° incline, bonded by cohesion, is thrown off its base by
+/// 2.5e-10 m (initial normal velocity sqrt(2·g·cos30·h)) and lands again: its LPs opened, so
+/// the cohesion is gone and it slides by ½·g·(sin30 − tan20·cos30)·t². The old rule kept
+/// the bond until the gap passed 1e-9·sqrt(face area). The joint is stiff (kn 1e14) so that
+/// the time step (1e-6 s) resolves the 1.5e-5 s flight, and contact-damped (ζc 0.1) so that
+/// the landing does not set it hopping (in flight no LP is loaded, so it is not flagged).
+#[test]
+fn a_bond_opens_at_a_real_separation_and_the_block_then_slides() {
+    let th = 30f64.to_radians();
+    let lift = 2.5e-10;
+    let v0 = (2.0 * G * th.cos() * lift).sqrt();
+    let mut v = incline(30.0, 20.0, 1.0, 1.0, 1e14, 5e13);
+    v["joints"]["default"]["cohesion"] = json!(1e5);
+    v["control"]["duration"] = json!(0.3);
+    v["control"]["damping"] = json!({"contact": 0.1});
+    v["blocks"][1]["velocity"] = json!([0.0, 0.0, v0]);
+    let r = run_value(&v, Some(1));
+    let b = block(&r, "b1");
+    let exact = 0.5 * G * (th.sin() - 20f64.to_radians().tan() * th.cos()) * r.time * r.time;
+    let err = (b.displacement[0] - exact).abs() / exact;
+    println!(
+        "slid {:.5} m, exact {exact:.5} m, error {err:.2e}",
+        b.displacement[0]
+    );
+    assert!(
+        err < 0.01,
+        "slides frictionally after the bond opened: error {err}"
+    );
+    assert!(b.sliding);
+}
+
+/// Item 3: the sliding flag holds at any stiffness. The "loaded LP" test compared the
+/// overlap with 1e-9·sqrt(area); at kn 1e14 the static overlap is W/(kn·A) ≈ 2.6e-10 m, so a
+/// sliding block was never flagged. Also at soft kn 1e7 (overlap 2.6e-3 m) and between.
+/// (At kn 1e6 the sudden start at rest rocks the cube by 0.2 rad within the run; that case
+/// waits for the equilibrium start of issue 13.)
+#[test]
+fn a_sliding_block_is_flagged_at_every_stiffness() {
+    for kn in [1e7, 1e10, 1e14, 1e15] {
+        let mut v = incline(30.0, 20.0, 1.0, 1.0, kn, kn / 2.0);
+        // A few hundred thousand steps at most: the run only has to start sliding.
+        v["control"]["duration"] = json!(if kn > 1e12 { 0.02 } else { 0.3 });
+        let r = run_value(&v, Some(1));
+        let b = block(&r, "b1");
+        let exact = 0.5
+            * G
+            * (30f64.to_radians().sin() - 20f64.to_radians().tan() * 30f64.to_radians().cos())
+            * r.time
+            * r.time;
+        println!(
+            "kn {kn:e}: flagged {}, displacement {:.3e} vs {exact:.3e}",
+            b.sliding, b.displacement[0]
+        );
+        assert!(b.sliding, "kn {kn:e}: sliding block not flagged");
+        assert!(b.first_sliding_step.is_some());
+    }
+}
+
+/// Item 3, the other side: a block that sticks is not flagged at the end, at any stiffness
+/// (mass-damped, as the sudden start at rest rocks it; issue 13 removes that transient).
+#[test]
+fn a_sticking_block_is_not_flagged_at_any_stiffness() {
+    for kn in [1e7, 1e10, 1e14] {
+        let mut v = incline(20.0, 35.0, 1.0, 1.0, kn, kn / 2.0);
+        v["control"]["duration"] = json!(if kn > 1e12 { 0.02 } else { 0.3 });
+        v["control"]["damping"] = json!({"mass": 0.1});
+        let r = run_value(&v, Some(1));
+        let b = block(&r, "b1");
+        println!(
+            "kn {kn:e}: flagged {}, displacement {:.3e}",
+            b.sliding,
+            norm(b.displacement)
+        );
+        assert!(!b.sliding, "kn {kn:e}: sticking block flagged");
+    }
+}
+
+/// The gap δ of LP `l` of contact `c` as the kernel forms it at the current state, m.
+fn gap(m: &slopedem_solver::dynamics::Model, c: usize, l: usize) -> f64 {
+    let (a, b) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
+    let n = m.normal(c);
+    let (ra, rb) = m.arms(c, l);
+    (0..3)
+        .map(|k| n[k] * ((m.blocks.pos[a][k] - m.blocks.pos[b][k]) + ra[k] - rb[k]))
+        .sum()
+}
+
+/// Item 12: faces that touch start closed. Their gap at set-up is exactly zero, not a
+/// rounding error of either sign (−1e-17 m opened the LP and skipped its dashpot for the
+/// first half step), also for coordinates that do not round exactly, with refined LPs, and
+/// for a gap or an overlap inside `contacts.tolerance`.
+#[test]
+fn touching_faces_start_with_exactly_zero_gap() {
+    for offset in [0.0, 0.5e-6, -0.5e-6] {
+        let mut v = incline(30.0, 20.0, 0.7, 0.3, 1e10, 5e9);
+        v["blocks"][1]["box"]["center"] = json!([0.1 + 0.2, 1.0 / 3.0, 0.15 + offset]);
+        v["contacts"] = json!({"lp_refine": 2});
+        let scene = slopedem_solver::scene::parse_scene(&v.to_string()).unwrap();
+        let built = slopedem_solver::dynamics::build_model(&scene, None).unwrap();
+        let m = &built.model;
+        assert_eq!(m.n_contacts(), 1);
+        let (l0, l1) = (
+            m.contacts.lp_start[0] as usize,
+            m.contacts.lp_start[1] as usize,
+        );
+        let mut real = 0;
+        for l in (l0..l1).filter(|&l| m.lps.is_real(l)) {
+            assert_eq!(gap(m, 0, l), 0.0, "offset {offset:e}: LP {l}");
+            real += 1;
+        }
+        assert_eq!(real, 4 * 16, "offset {offset:e}");
+    }
+}
