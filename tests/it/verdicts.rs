@@ -214,3 +214,59 @@ fn touching_faces_start_with_exactly_zero_gap() {
         assert_eq!(real, 4 * 16, "offset {offset:e}");
     }
 }
+
+/// A small column standing on a free slab on a fixed base, tilted so that it rocks and the
+/// slab slides: contacts between two free blocks whose normals turn.
+fn column_on_a_free_slab() -> serde_json::Value {
+    let t = 25f64.to_radians();
+    json!({
+        "version": 1,
+        "label": "column on a free slab",
+        "gravity": [G * t.sin(), 0.0, -G * t.cos()],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"default": {"kn": 1e9, "ks": 5e8, "friction_deg": 30.0}},
+        "blocks": [
+            {"id": "base", "material": "rock", "fixed": true,
+             "box": {"center": [0, 0, -0.5], "size": [20, 4, 1]}},
+            {"id": "slab", "material": "rock",
+             "box": {"center": [0, 0, 0.1], "size": [2, 2, 0.2]}},
+            {"id": "column", "material": "rock",
+             "box": {"center": [0.2, 0.1, 0.2 + 0.3], "size": [0.4, 0.5, 0.6]}}
+        ],
+        "control": {"duration": 0.4, "record_every": 20}
+    })
+}
+
+/// Item 10: the order of the block list does not change the result. Contacts between two
+/// free blocks took their normal from the lower-index block, so listing the same blocks in
+/// another order changed the answer (here by 4.7e-4 of the largest displacement); with the
+/// bisector normal every permutation agrees to 1e-9 relative (measured 1.4e-12: the
+/// remainder is the summation order of the contact forces).
+#[test]
+fn the_block_order_does_not_change_the_result() {
+    let v = column_on_a_free_slab();
+    let reference = run_value(&v, Some(1));
+    let scale = reference
+        .blocks
+        .iter()
+        .map(|b| norm(b.displacement).max(norm(b.rotation)))
+        .fold(0.0, f64::max);
+    assert!(scale > 1e-3, "the scene moves: {scale}");
+    for order in [[2, 1, 0], [1, 2, 0], [0, 2, 1]] {
+        let mut w = v.clone();
+        let blocks = v["blocks"].as_array().unwrap();
+        w["blocks"] = json!(order.iter().map(|&i| blocks[i].clone()).collect::<Vec<_>>());
+        let r = run_value(&w, Some(1));
+        let mut worst = 0f64;
+        for b in &reference.blocks {
+            let o = block(&r, &b.id);
+            for k in 0..3 {
+                worst = worst.max((o.displacement[k] - b.displacement[k]).abs() / scale);
+                worst = worst.max((o.rotation[k] - b.rotation[k]).abs() / scale);
+            }
+            assert_eq!(o.sliding, b.sliding, "{}: flag", b.id);
+        }
+        println!("order {order:?}: largest difference {worst:.2e} of {scale:.3e}");
+        assert!(worst < 1e-9, "order {order:?}: {worst:e}");
+    }
+}

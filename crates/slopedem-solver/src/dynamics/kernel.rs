@@ -3,7 +3,7 @@
 //!
 //! Per LP (contract "Lumped points"; seed section 3.1.2):
 //! - normal: total form from the current gap, δ = n·(p_a − p_b) (> 0 compression), Fn = kn·Ai·δ,
-//!   so nothing drifts; n is a's face normal rotated with a;
+//!   so nothing drifts; n is the bisector of the two faces' rotated normals (order-free, [`super::v3::contact_normal`]);
 //! - shear: incremental, F_s ← (F_s projected on the current contact plane) − ks·Ai·Δu_s, with
 //!   Δu_s = v_rel,t·Δt from the half-step velocities;
 //! - no tension beyond t·Ai: an LP whose normal spring would pull harder opens, carries
@@ -375,7 +375,7 @@ macro_rules! chunk_body {
                 ta,
                 tb,
                 n: if ROT {
-                    mat_vec(&ta, x.normal[ci])
+                    contact_normal(&ta, &tb, x.normal[ci])
                 } else {
                     x.normal[ci]
                 },

@@ -222,10 +222,12 @@ impl Model {
     pub fn lp_ks(&self, c: usize, l: usize) -> f64 {
         self.contacts.ks[c] * self.lps.area[l]
     }
-    /// Current outward normal of contact `c` (a's face), world frame.
+    /// Current normal of contact `c`, pointing out of a, world frame: the bisector of the two
+    /// faces' rotated normals ([`super::v3::contact_normal`]).
     pub fn normal(&self, c: usize) -> [f64; 3] {
-        let a = self.contacts.a[c] as usize;
-        super::v3::mat_vec(&self.blocks.turn[a], self.contacts.normal[c])
+        let (a, b) = (self.contacts.a[c] as usize, self.contacts.b[c] as usize);
+        let t = &self.blocks.turn;
+        super::v3::contact_normal(&t[a], &t[b], self.contacts.normal[c])
     }
     /// Current arms of LP `l` of contact `c` from a's and from b's centroid, world frame, m.
     pub fn arms(&self, c: usize, l: usize) -> ([f64; 3], [f64; 3]) {

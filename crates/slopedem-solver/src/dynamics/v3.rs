@@ -1,6 +1,16 @@
 //! Small fixed-size vector, matrix and quaternion helpers on plain arrays, for the hot loops
 //! (predictable code generation over structure-of-arrays data).
 
+/// The contact normal of a face pair whose set-up normal (a's outward face normal) is `n0`:
+/// the bisector of a's rotated normal and the reverse of b's, (T_a·n0 + T_b·n0)/|…|, so that
+/// swapping a and b only flips its sign and the block order does not change the result
+/// (issue 12). Equal to T_a·n0 when both turns are equal (at set-up, or without rotation).
+#[inline(always)]
+pub fn contact_normal(turn_a: &[f64; 9], turn_b: &[f64; 9], n0: [f64; 3]) -> [f64; 3] {
+    let s = add(mat_vec(turn_a, n0), mat_vec(turn_b, n0));
+    scale(s, 1.0 / dot(s, s).sqrt())
+}
+
 /// a + b
 #[inline(always)]
 pub fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
