@@ -165,8 +165,8 @@ impl PgStore {
 
     async fn do_submit(&self, job: NewJob) -> Result<Submitted, StoreError> {
         let row = sqlx::query(concat!(
-            "INSERT INTO jobs (id, label, scene, scene_hash, body_hash, idempotency_key, solver_version) ",
-            "VALUES ($1::uuid, $2, $3, $4, $5, $6, $7) ON CONFLICT (idempotency_key) DO NOTHING RETURNING ",
+            "INSERT INTO jobs (id, label, scene, scene_hash, body_hash, idempotency_key, solver_version, block_ids) ",
+            "VALUES ($1::uuid, $2, $3, $4, $5, $6, $7, $8) ON CONFLICT (idempotency_key) DO NOTHING RETURNING ",
             job_cols!()
         ))
         .bind(job.id.to_string())
@@ -176,6 +176,7 @@ impl PgStore {
         .bind(&job.body_hash)
         .bind(job.idempotency_key.as_deref())
         .bind(&job.solver_version)
+        .bind(job.block_ids.as_deref())
         .fetch_optional(&self.pool)
         .await?;
         if let Some(row) = row {
@@ -752,6 +753,17 @@ impl JobStore for PgStore {
                     .fetch_optional(&self.pool)
                     .await?,
             )
+        })
+    }
+
+    fn block_ids(&self, id: Uuid) -> StoreFuture<'_, Option<String>> {
+        Box::pin(async move {
+            let v: Option<Option<String>> =
+                sqlx::query_scalar("SELECT block_ids FROM jobs WHERE id = $1::uuid")
+                    .bind(id.to_string())
+                    .fetch_optional(&self.pool)
+                    .await?;
+            Ok(v.flatten())
         })
     }
 

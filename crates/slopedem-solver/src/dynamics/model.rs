@@ -73,8 +73,11 @@ pub struct Contacts {
     pub ks: Vec<f64>,
     /// tan φ of the contact's joint.
     pub tan_phi: Vec<f64>,
-    /// Penetration below which an LP does not count as loaded for the sliding rule, m.
-    pub loaded_gap: Vec<f64>,
+    /// The round-off floor of an LP's gap, m: the rounding error of δ from the contact's
+    /// coordinates and arms (64·ε·(|x_a| + |x_b| + |arm_b| + √A)). An LP opens only beyond
+    /// it, and counts as loaded for the sliding rule only beyond it; nothing physical is this
+    /// small, so no verdict depends on a fixed length (issue 12).
+    pub roundoff_gap: Vec<f64>,
     /// LP ranges, length n_contacts + 1.
     pub lp_start: Vec<u32>,
     /// Output of the contact pass: total force on b, N.
@@ -109,7 +112,7 @@ impl Contacts {
         self.kn.reserve_exact(n);
         self.ks.reserve_exact(n);
         self.tan_phi.reserve_exact(n);
-        self.loaded_gap.reserve_exact(n);
+        self.roundoff_gap.reserve_exact(n);
         self.lp_start.reserve_exact(n + 1);
         self.joint.reserve_exact(n);
     }
@@ -219,10 +222,12 @@ impl Model {
     pub fn lp_ks(&self, c: usize, l: usize) -> f64 {
         self.contacts.ks[c] * self.lps.area[l]
     }
-    /// Current outward normal of contact `c` (a's face), world frame.
+    /// Current normal of contact `c`, pointing out of a, world frame: the bisector of the two
+    /// faces' rotated normals ([`super::v3::contact_normal`]).
     pub fn normal(&self, c: usize) -> [f64; 3] {
-        let a = self.contacts.a[c] as usize;
-        super::v3::mat_vec(&self.blocks.turn[a], self.contacts.normal[c])
+        let (a, b) = (self.contacts.a[c] as usize, self.contacts.b[c] as usize);
+        let t = &self.blocks.turn;
+        super::v3::contact_normal(&t[a], &t[b], self.contacts.normal[c])
     }
     /// Current arms of LP `l` of contact `c` from a's and from b's centroid, world frame, m.
     pub fn arms(&self, c: usize, l: usize) -> ([f64; 3], [f64; 3]) {
@@ -270,7 +275,7 @@ impl Model {
             + v(&c.kn)
             + v(&c.ks)
             + v(&c.tan_phi)
-            + v(&c.loaded_gap)
+            + v(&c.roundoff_gap)
             + v(&c.lp_start)
             + v(&c.force)
             + v(&c.moment_a)

@@ -36,7 +36,9 @@ pub struct Built {
     pub joint_contacts: Vec<usize>,
     /// Resolved laws per joint (for the wave form: at the density of its first contact).
     pub joint_laws: Vec<JointLaw>,
-    /// Elastic energy stored in initial overlaps, J.
+    /// Elastic energy stored in the springs at the start, J (the divergence guard's starting
+    /// budget): zero after set-up, since touching faces start unloaded and open gaps carry
+    /// nothing; a start with preloaded springs (the equilibrium start) sets it.
     pub initial_elastic_energy: f64,
     /// A length scale of the blocks (cube root of the mean free-block volume), m.
     pub length_scale: f64,
@@ -102,7 +104,6 @@ pub fn build_model(
         mut lps,
         joint_contacts,
         joint_laws,
-        elastic0,
         any_strength,
         ..
     } = lp;
@@ -153,7 +154,7 @@ pub fn build_model(
         joint_names,
         joint_contacts,
         joint_laws,
-        initial_elastic_energy: elastic0,
+        initial_elastic_energy: 0.0,
         length_scale,
         warnings,
         order: order.order,
@@ -304,8 +305,6 @@ struct LpBuilder {
     joint_contacts: Vec<usize>,
     /// Law of each joint, at the density of its first contact.
     joint_laws: Vec<Option<JointLaw>>,
-    /// Elastic energy stored in initial overlaps, J.
-    elastic0: f64,
     /// Whether any contact has cohesion or tensile strength.
     any_strength: bool,
     /// Whether the LPs keep cohesion and tension (some joint may have strength).
@@ -340,7 +339,6 @@ impl LpBuilder {
             lps,
             joint_contacts: vec![0; n_joints],
             joint_laws: vec![None; n_joints],
-            elastic0: 0.0,
             any_strength: false,
             strength,
             zc,
@@ -376,20 +374,21 @@ impl LpBuilder {
             self.joint_contacts[j as usize] += 1;
             self.any_strength |= law.cohesion > 0.0 || law.tensile_strength > 0.0;
             let (ma, mb) = (model_index[f.a], model_index[f.b]);
-            self.push_contact(&f, j, &law, ma, mb, blocks);
+            self.push_contact(&f, j, &law, (ma, mb), scene.contacts.tolerance, blocks);
             let m_eff = reduced_mass(blocks, ma, mb);
             self.push_lps(scene, &f, &law, ma, m_eff, blocks);
         }
     }
 
-    /// The contact of face `f` between model blocks `ma` and `mb`.
+    /// The contact of face `f` between model blocks `ma` and `mb`; `tolerance` is
+    /// `contacts.tolerance`, m.
     fn push_contact(
         &mut self,
         f: &ContactFace,
         j: u32,
         law: &JointLaw,
-        ma: usize,
-        mb: usize,
+        (ma, mb): (usize, usize),
+        tolerance: f64,
         blocks: &BlockState,
     ) {
         let c = &mut self.contacts;
@@ -397,15 +396,22 @@ impl LpBuilder {
         c.a.push(ma as u32);
         c.b.push(mb as u32);
         c.normal.push(n);
-        // b's material point of an LP at p (on a's face) is p + n·gap.
-        c.arm_b.push(v3::add(
-            v3::sub(blocks.pos[ma], blocks.pos[mb]),
-            v3::scale(n, f.gap),
-        ));
+        // b's material point of an LP at p (on a's face) is p + n·gap for an open gap beyond
+        // the coplanarity tolerance (it carries nothing until it closes); faces coplanar
+        // within the tolerance touch: their springs start unloaded, δ = 0 exactly, whatever
+        // the set-up round-off or a gap or overlap inside the tolerance (contract "Contacts").
+        let offset = v3::sub(blocks.pos[ma], blocks.pos[mb]);
+        let arm_b = if f.gap > tolerance {
+            v3::add(offset, v3::scale(n, f.gap))
+        } else {
+            offset
+        };
+        c.arm_b.push(arm_b);
         c.kn.push(law.kn);
         c.ks.push(law.ks);
         c.tan_phi.push(law.tan_phi);
-        c.loaded_gap.push(1e-9 * f.area.sqrt());
+        c.roundoff_gap
+            .push(roundoff_gap(blocks.pos[ma], blocks.pos[mb], arm_b, f.area));
         c.joint.push(j);
     }
 
@@ -440,9 +446,6 @@ impl LpBuilder {
                 lps.cs.push(2.0 * zc * (m_lp * ks).sqrt());
             }
             lps.n_real += 1;
-            if f.gap < 0.0 {
-                self.elastic0 += 0.5 * kn * f.gap * f.gap;
-            }
         }
         while !lps.len().is_multiple_of(LANES) {
             lps.push([0.0; 3], 0.0);
@@ -705,4 +708,11 @@ fn middle_axis(m: [f64; 3]) -> u8 {
     let mut idx = [0usize, 1, 2];
     idx.sort_by(|&a, &b| m[a].total_cmp(&m[b]));
     idx[1] as u8
+}
+
+/// The rounding error of an LP's gap (see `Contacts::roundoff_gap`), m: δ is a sum of
+/// products of coordinates of these magnitudes, each rounded at ε relative.
+fn roundoff_gap(pos_a: [f64; 3], pos_b: [f64; 3], arm_b: [f64; 3], area: f64) -> f64 {
+    let norm = |v: [f64; 3]| v3::dot(v, v).sqrt();
+    64.0 * f64::EPSILON * (norm(pos_a) + norm(pos_b) + norm(arm_b) + area.sqrt())
 }

@@ -57,7 +57,7 @@ fn move_by(m: &mut Model, sys: &System, x: &[f64]) {
             continue;
         }
         let (ia, ib) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
-        let n = mat_vec(&m.blocks.turn[ia], m.contacts.normal[c]);
+        let n = m.normal(c);
         let ks = m.contacts.ks[c];
         let ab = m.contacts.arm_b[c];
         for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
@@ -204,7 +204,7 @@ pub fn settle_equilibrium(
 }
 
 /// Per-LP bonded gap: δ0 for LPs open at the given state beyond the contact's round-off
-/// floor (`Contacts::loaded_gap`), 0 otherwise; empty when no LP is open.
+/// floor (`Contacts::roundoff_gap`), 0 otherwise; empty when no LP is open.
 fn gap_shift(m: &Model, sys: &System) -> Vec<f64> {
     let mut shift: Vec<f64> = Vec::new();
     for c in 0..m.n_contacts() {
@@ -220,7 +220,7 @@ fn gap_shift(m: &Model, sys: &System) -> Vec<f64> {
             }
             let (ra, rb) = super::system::arms(m, l, &ta, &tb, db);
             let d0 = dot(n, add(dx0, sub(ra, rb)));
-            if d0 < -m.contacts.loaded_gap[c] {
+            if d0 < -m.contacts.roundoff_gap[c] {
                 if shift.is_empty() {
                     shift = vec![0.0; m.lps.len()];
                 }

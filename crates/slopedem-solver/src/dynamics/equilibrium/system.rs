@@ -38,7 +38,7 @@ pub(crate) fn frame(m: &Model, c: usize) -> ([f64; 9], [f64; 9], [f64; 3], [f64;
     (
         ta,
         tb,
-        mat_vec(&ta, m.contacts.normal[c]),
+        crate::dynamics::v3::contact_normal(&ta, &tb, m.contacts.normal[c]),
         mat_vec(&tb, m.contacts.arm_b[c]),
     )
 }
