@@ -198,8 +198,9 @@ fn touching_faces_start_with_exactly_zero_gap() {
         let mut v = incline(30.0, 20.0, 0.7, 0.3, 1e10, 5e9);
         v["blocks"][1]["box"]["center"] = json!([0.1 + 0.2, 1.0 / 3.0, 0.15 + offset]);
         v["contacts"] = json!({"lp_refine": 2});
-        let scene = slopedem_solver::scene::parse_scene(&v.to_string()).unwrap();
-        let built = slopedem_solver::dynamics::build_model(&scene, None).unwrap();
+        let mut scene = slopedem_solver::scene::parse_scene(&v.to_string()).unwrap();
+        let assembly = slopedem_solver::assembly::assemble(&mut scene).unwrap();
+        let built = slopedem_solver::dynamics::build_model(&scene, assembly, None).unwrap();
         let m = &built.model;
         assert_eq!(m.n_contacts(), 1);
         let (l0, l1) = (

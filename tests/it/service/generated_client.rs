@@ -6,7 +6,7 @@
 //!   submits a scene, polls the job and reads a typed result.
 //! - schemathesis, with every check and the token, finds nothing.
 
-use super::harness::{config, Server, TempDb};
+use super::harness::{config, Server, TestDb};
 use std::path::Path;
 use std::process::Command;
 
@@ -54,7 +54,7 @@ fn a_generated_python_client_submits_polls_and_reads_a_typed_result() {
         "Kinematics was not generated"
     );
 
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.api_token = Some("py-client-token".to_string());
     let server = Server::start(cfg);
@@ -85,7 +85,7 @@ fn a_generated_python_client_submits_polls_and_reads_a_typed_result() {
 
 #[test]
 fn schemathesis_with_every_check_finds_nothing() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 1;
     cfg.api_token = Some("st-token".to_string());

@@ -3,7 +3,7 @@
 //! body and idle timeouts; the connection limit; the submission limit.
 //! Raw TCP to 127.0.0.1 servers started here, every wait bounded.
 
-use super::harness::{config, spec, Client, Server, TempDb, SLIDING_BLOCK};
+use super::harness::{config, spec, Client, Server, TestDb, SLIDING_BLOCK};
 use serde_json::Value;
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
@@ -84,7 +84,7 @@ fn closed_within(s: &mut TcpStream, within: Duration) -> bool {
 
 #[test]
 fn hypers_own_rejections_come_in_the_error_shape() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -135,7 +135,7 @@ fn hypers_own_rejections_come_in_the_error_shape() {
 
 #[tokio::test]
 async fn a_body_that_is_not_json_is_415_and_a_missing_content_type_is_accepted() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -181,7 +181,7 @@ async fn a_body_that_is_not_json_is_415_and_a_missing_content_type_is_accepted()
 
 #[tokio::test]
 async fn unknown_v1_routes_and_wrong_methods_ask_for_the_token_first() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.api_token = Some("tok-19".to_string());
@@ -220,7 +220,7 @@ async fn unknown_v1_routes_and_wrong_methods_ask_for_the_token_first() {
 
 #[test]
 fn slow_heads_idle_connections_and_trickled_bodies_are_cut_off() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.header_read_timeout = Duration::from_millis(600);
@@ -291,7 +291,7 @@ fn slow_heads_idle_connections_and_trickled_bodies_are_cut_off() {
 
 #[test]
 fn connections_over_the_limit_get_503_in_the_error_shape() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.max_connections = 4;
@@ -332,7 +332,7 @@ fn connections_over_the_limit_get_503_in_the_error_shape() {
 
 #[tokio::test]
 async fn long_labels_and_ids_are_422_and_trailing_data_is_400() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -402,7 +402,7 @@ async fn long_labels_and_ids_are_422_and_trailing_data_is_400() {
 
 #[test]
 fn submissions_over_the_concurrency_limit_wait_then_get_503() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.max_concurrent_submits = 1;
@@ -436,7 +436,7 @@ fn submissions_over_the_concurrency_limit_wait_then_get_503() {
 /// an ids-only parse on a blocking thread.
 #[tokio::test]
 async fn slides_of_a_queued_job_do_not_reparse_the_stored_scene() {
-    let db = TempDb::new();
+    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);

@@ -22,6 +22,7 @@ fn new_job() -> NewJob {
         body_hash: "b".into(),
         idempotency_key: None,
         solver_version: "test".into(),
+        block_ids: None,
     }
 }
 

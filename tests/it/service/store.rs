@@ -281,18 +281,18 @@ crate::both_stores!(
 /// acknowledged submission or finish is on disk before the answer, power loss included.
 #[tokio::test]
 async fn every_connection_commits_durably_with_synchronous_full() {
-    let db = TempDb::new();
-    let store = Arc::new(SqliteStore::open(&db.path).await.unwrap());
+    let db = TestDb::sqlite();
+    let store = std::sync::Arc::new(slopedem::store::SqliteStore::open(&db.path).await.unwrap());
     // Ask several connections at once, so the answer does not come from one alone.
     let answers = futures_join(store.clone(), 6).await;
     assert!(
         answers.iter().all(|s| *s == 2),
         "PRAGMA synchronous: {answers:?} (2 = FULL)"
     );
-    store.close().await.unwrap();
+    slopedem::store::JobStore::close(&*store).await.unwrap();
 }
 
-async fn futures_join(store: Arc<SqliteStore>, n: usize) -> Vec<i64> {
+async fn futures_join(store: std::sync::Arc<slopedem::store::SqliteStore>, n: usize) -> Vec<i64> {
     let tasks: Vec<_> = (0..n)
         .map(|_| {
             let s = store.clone();

@@ -48,8 +48,9 @@ fn scene_json(blocks: &[String], gravity: [f64; 3]) -> String {
 }
 
 fn build(json: &str) -> Built {
-    let scene = crate::scene::parse_scene(json).expect("scene parses");
-    build_model(&scene, None).expect("model builds")
+    let mut scene = crate::scene::parse_scene(json).expect("scene parses");
+    let assembly = crate::assembly::assemble(&mut scene).expect("scene assembles");
+    build_model(&scene, assembly, None).expect("model builds")
 }
 
 fn idx(b: &Built, id: &str) -> usize {
@@ -636,7 +637,8 @@ fn equilibrium_grid_timing() {
         drop(blocks);
         let mut scene = crate::scene::parse_scene(&json).unwrap();
         drop(json);
-        let built = crate::dynamics::build_model_taking_blocks(&mut scene, None).unwrap();
+        let assembly = crate::assembly::assemble(&mut scene).unwrap();
+        let built = crate::dynamics::build_model(&scene, assembly, None).unwrap();
         let setup = t0.elapsed().as_secs_f64();
         let mut m = built.model;
         drop(scene);
