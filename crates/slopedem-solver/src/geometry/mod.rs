@@ -87,229 +87,19 @@ impl ConvexPolyhedron {
     /// inside a face of positive area are accepted. The length tolerance is
     /// [`length_tolerance`] of the vertices.
     pub fn new(vertices: Vec<Vec3>, faces: Vec<Vec<usize>>) -> Result<Self, PolyhedronError> {
-        let vertex_err = |index: usize, message: String| PolyhedronError::Vertex { index, message };
-        let face_err = |index: usize, message: String| PolyhedronError::Face { index, message };
-
-        for (i, v) in vertices.iter().enumerate() {
-            if !v.iter().all(|c| c.is_finite()) {
-                return Err(vertex_err(
-                    i,
-                    format!("coordinates {:?} are not finite", v.as_slice()),
-                ));
-            }
-        }
-        if vertices.len() < 4 {
-            return Err(PolyhedronError::Solid {
-                message: format!("a solid needs at least 4 vertices, got {}", vertices.len()),
-            });
-        }
-        if faces.len() < 4 {
-            return Err(PolyhedronError::Solid {
-                message: format!("a solid needs at least 4 faces, got {}", faces.len()),
-            });
-        }
-        let mut used = vec![false; vertices.len()];
-        for (f, face) in faces.iter().enumerate() {
-            if face.len() < 3 {
-                return Err(face_err(
-                    f,
-                    format!("has {} vertices, at least 3 are needed", face.len()),
-                ));
-            }
-            for (k, &i) in face.iter().enumerate() {
-                if i >= vertices.len() {
-                    return Err(face_err(
-                        f,
-                        format!(
-                            "vertex index {i} is out of range (there are {} vertices)",
-                            vertices.len()
-                        ),
-                    ));
-                }
-                if face[..k].contains(&i) {
-                    return Err(face_err(f, format!("lists vertex {i} twice")));
-                }
-                used[i] = true;
-            }
-        }
-        if let Some(i) = used.iter().position(|u| !u) {
-            return Err(vertex_err(i, "is not used by any face".to_string()));
-        }
-
+        check_counts(&vertices, &faces)?;
+        check_face_indices(&vertices, &faces)?;
         let tol = length_tolerance(&vertices);
         let (lo, hi) = bounds(&vertices);
         let diameter = (hi - lo).norm();
-
-        // Coincident vertices (sweep along x).
-        let mut order: Vec<usize> = (0..vertices.len()).collect();
-        order.sort_by(|&i, &j| vertices[i].x.total_cmp(&vertices[j].x).then(i.cmp(&j)));
-        for (k, &i) in order.iter().enumerate() {
-            for &j in &order[k + 1..] {
-                if vertices[j].x - vertices[i].x > tol {
-                    break;
-                }
-                if (vertices[j] - vertices[i]).norm() <= tol {
-                    let (first, second) = (i.min(j), i.max(j));
-                    return Err(vertex_err(
-                        second,
-                        format!("is at the same point as vertex {first}"),
-                    ));
-                }
-            }
-        }
-
-        // Face planes: Newell normal, area, planarity.
-        let mut built = Vec::with_capacity(faces.len());
-        for (f, face) in faces.iter().enumerate() {
-            let pts: Vec<Vec3> = face.iter().map(|&i| vertices[i]).collect();
-            let newell = newell_normal(&pts);
-            let area = 0.5 * newell.norm();
-            // Collinear within tolerance: the face is no wider than `tol` across its length.
-            let mut length: f64 = 0.0;
-            for (k, p) in pts.iter().enumerate() {
-                for q in &pts[k + 1..] {
-                    length = length.max((p - q).norm());
-                }
-            }
-            if area <= tol * length {
-                return Err(face_err(
-                    f,
-                    "has zero area (its corners are collinear)".to_string(),
-                ));
-            }
-            let normal = newell / (2.0 * area);
-            let offset = pts.iter().map(|p| normal.dot(p)).sum::<f64>() / pts.len() as f64;
-            for (k, p) in pts.iter().enumerate() {
-                let d = normal.dot(p) - offset;
-                if d.abs() > tol {
-                    return Err(face_err(
-                        f,
-                        format!(
-                            "is not planar: vertex {} is {:.3e} m off the face plane",
-                            face[k],
-                            d.abs()
-                        ),
-                    ));
-                }
-            }
-            built.push(Face {
-                vertices: FaceVertices::from_slice(face),
-                normal,
-                offset,
-            });
-        }
-
-        // A flat solid: every vertex in the plane of face 0.
-        if vertices
-            .iter()
-            .all(|v| (built[0].normal.dot(v) - built[0].offset).abs() <= tol)
-        {
-            return Err(PolyhedronError::Solid {
-                message: "has zero volume: all vertices lie in one plane".into(),
-            });
-        }
-
-        // Directed edges.
-        let mut edges: std::collections::HashMap<(usize, usize), u32> =
-            std::collections::HashMap::new();
-        for face in &faces {
-            for k in 0..face.len() {
-                *edges
-                    .entry((face[k], face[(k + 1) % face.len()]))
-                    .or_insert(0) += 1;
-            }
-        }
-        let count = |u: usize, v: usize| edges.get(&(u, v)).copied().unwrap_or(0);
-        let consistent = |face: &[usize]| {
-            (0..face.len()).all(|k| {
-                let (u, v) = (face[k], face[(k + 1) % face.len()]);
-                count(u, v) == 1 && count(v, u) == 1
-            })
-        };
-
-        // Winding: a face whose Newell normal points toward the vertex mean (interior).
-        let mean = vertices.iter().sum::<Vec3>() / vertices.len() as f64;
-        let inward: Vec<bool> = built
-            .iter()
-            .map(|fc| fc.offset - fc.normal.dot(&mean) < -tol)
-            .collect();
-        if inward.iter().all(|&i| i) {
-            return Err(face_err(
-                0,
-                "is wound clockwise seen from outside, as is every face (the solid is inside out)"
-                    .into(),
-            ));
-        }
-        for (f, face) in faces.iter().enumerate() {
-            if inward[f] && !consistent(face) {
-                return Err(face_err(
-                    f,
-                    "is wound clockwise seen from outside (its normal points into the solid)"
-                        .into(),
-                ));
-            }
-        }
-
-        // Closed: each directed edge once, its reverse once.
-        for (f, face) in faces.iter().enumerate() {
-            for k in 0..face.len() {
-                let (u, v) = (face[k], face[(k + 1) % face.len()]);
-                if count(u, v) > 1 {
-                    return Err(face_err(
-                        f,
-                        format!("edge {u}->{v} is used by more than one face in the same direction (inconsistent winding)"),
-                    ));
-                }
-                match count(v, u) {
-                    0 => {
-                        return Err(face_err(
-                            f,
-                            format!("edge {u}->{v} is not shared with another face: the solid is not closed"),
-                        ))
-                    }
-                    1 => {}
-                    _ => {
-                        return Err(face_err(f, format!("edge {u}->{v} is shared by more than two faces")));
-                    }
-                }
-            }
-        }
-
-        // Each face polygon convex (and simple): every corner left of every edge.
-        for (f, fc) in built.iter().enumerate() {
-            let pts: Vec<Vec3> = fc.vertices.iter().map(|&i| vertices[i]).collect();
-            for k in 0..pts.len() {
-                let e = pts[(k + 1) % pts.len()] - pts[k];
-                let side = fc.normal.cross(&e) / e.norm(); // points into the face
-                for (m, p) in pts.iter().enumerate() {
-                    if side.dot(&(p - pts[k])) < -tol {
-                        return Err(face_err(
-                            f,
-                            format!(
-                                "is not a convex polygon (vertex {} is outside its edge {}->{})",
-                                fc.vertices[m],
-                                fc.vertices[k],
-                                fc.vertices[(k + 1) % pts.len()]
-                            ),
-                        ));
-                    }
-                }
-            }
-        }
-
-        // Convex solid: every vertex on the inner side of every face plane.
-        for (f, fc) in built.iter().enumerate() {
-            for (i, v) in vertices.iter().enumerate() {
-                let d = fc.normal.dot(v) - fc.offset;
-                if d > tol {
-                    return Err(face_err(
-                        f,
-                        format!("the solid is not convex: vertex {i} lies {d:.3e} m outside this face's plane"),
-                    ));
-                }
-            }
-        }
-
+        check_coincident(&vertices, tol)?;
+        let built = face_planes(&vertices, &faces, tol)?;
+        check_not_flat(&vertices, &built[0], tol)?;
+        let edges = DirectedEdges::of(&faces);
+        check_winding(&vertices, &faces, &built, &edges, tol)?;
+        check_closed(&faces, &edges)?;
+        check_face_polygons(&vertices, &built, tol)?;
+        check_convex(&vertices, &built, tol)?;
         let poly = ConvexPolyhedron {
             vertices,
             faces: built,
@@ -490,6 +280,284 @@ fn bounds(points: &[Vec3]) -> (Vec3, Vec3) {
         hi = hi.sup(v);
     }
     (lo, hi)
+}
+
+fn vertex_err(index: usize, message: String) -> PolyhedronError {
+    PolyhedronError::Vertex { index, message }
+}
+
+fn face_err(index: usize, message: String) -> PolyhedronError {
+    PolyhedronError::Face { index, message }
+}
+
+/// Finite vertices, at least 4 of them and 4 faces.
+fn check_counts(vertices: &[Vec3], faces: &[Vec<usize>]) -> Result<(), PolyhedronError> {
+    for (i, v) in vertices.iter().enumerate() {
+        if !v.iter().all(|c| c.is_finite()) {
+            return Err(vertex_err(
+                i,
+                format!("coordinates {:?} are not finite", v.as_slice()),
+            ));
+        }
+    }
+    if vertices.len() < 4 {
+        return Err(PolyhedronError::Solid {
+            message: format!("a solid needs at least 4 vertices, got {}", vertices.len()),
+        });
+    }
+    if faces.len() < 4 {
+        return Err(PolyhedronError::Solid {
+            message: format!("a solid needs at least 4 faces, got {}", faces.len()),
+        });
+    }
+    Ok(())
+}
+
+/// Each face has ≥ 3 distinct in-range indices, and every vertex is used by a face.
+fn check_face_indices(vertices: &[Vec3], faces: &[Vec<usize>]) -> Result<(), PolyhedronError> {
+    let mut used = vec![false; vertices.len()];
+    for (f, face) in faces.iter().enumerate() {
+        if face.len() < 3 {
+            return Err(face_err(
+                f,
+                format!("has {} vertices, at least 3 are needed", face.len()),
+            ));
+        }
+        for (k, &i) in face.iter().enumerate() {
+            if i >= vertices.len() {
+                return Err(face_err(
+                    f,
+                    format!(
+                        "vertex index {i} is out of range (there are {} vertices)",
+                        vertices.len()
+                    ),
+                ));
+            }
+            if face[..k].contains(&i) {
+                return Err(face_err(f, format!("lists vertex {i} twice")));
+            }
+            used[i] = true;
+        }
+    }
+    if let Some(i) = used.iter().position(|u| !u) {
+        return Err(vertex_err(i, "is not used by any face".to_string()));
+    }
+    Ok(())
+}
+
+/// No two vertices within `tol` of each other (a sweep along x).
+fn check_coincident(vertices: &[Vec3], tol: f64) -> Result<(), PolyhedronError> {
+    let mut order: Vec<usize> = (0..vertices.len()).collect();
+    order.sort_by(|&i, &j| vertices[i].x.total_cmp(&vertices[j].x).then(i.cmp(&j)));
+    for (k, &i) in order.iter().enumerate() {
+        for &j in &order[k + 1..] {
+            if vertices[j].x - vertices[i].x > tol {
+                break;
+            }
+            if (vertices[j] - vertices[i]).norm() <= tol {
+                let (first, second) = (i.min(j), i.max(j));
+                return Err(vertex_err(
+                    second,
+                    format!("is at the same point as vertex {first}"),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Face planes from the Newell normal; each face of positive area and planar within `tol`.
+fn face_planes(
+    vertices: &[Vec3],
+    faces: &[Vec<usize>],
+    tol: f64,
+) -> Result<Vec<Face>, PolyhedronError> {
+    let mut built = Vec::with_capacity(faces.len());
+    for (f, face) in faces.iter().enumerate() {
+        let pts: Vec<Vec3> = face.iter().map(|&i| vertices[i]).collect();
+        let newell = newell_normal(&pts);
+        let area = 0.5 * newell.norm();
+        // Collinear within tolerance: the face is no wider than `tol` across its length.
+        let mut length: f64 = 0.0;
+        for (k, p) in pts.iter().enumerate() {
+            for q in &pts[k + 1..] {
+                length = length.max((p - q).norm());
+            }
+        }
+        if area <= tol * length {
+            return Err(face_err(
+                f,
+                "has zero area (its corners are collinear)".to_string(),
+            ));
+        }
+        let normal = newell / (2.0 * area);
+        let offset = pts.iter().map(|p| normal.dot(p)).sum::<f64>() / pts.len() as f64;
+        for (k, p) in pts.iter().enumerate() {
+            let d = normal.dot(p) - offset;
+            if d.abs() > tol {
+                return Err(face_err(
+                    f,
+                    format!(
+                        "is not planar: vertex {} is {:.3e} m off the face plane",
+                        face[k],
+                        d.abs()
+                    ),
+                ));
+            }
+        }
+        built.push(Face {
+            vertices: FaceVertices::from_slice(face),
+            normal,
+            offset,
+        });
+    }
+    Ok(built)
+}
+
+/// A flat solid: every vertex in the plane of one face.
+fn check_not_flat(vertices: &[Vec3], face: &Face, tol: f64) -> Result<(), PolyhedronError> {
+    if vertices
+        .iter()
+        .all(|v| (face.normal.dot(v) - face.offset).abs() <= tol)
+    {
+        return Err(PolyhedronError::Solid {
+            message: "has zero volume: all vertices lie in one plane".into(),
+        });
+    }
+    Ok(())
+}
+
+/// How many faces use each directed edge (u, v).
+struct DirectedEdges(std::collections::HashMap<(usize, usize), u32>);
+
+impl DirectedEdges {
+    fn of(faces: &[Vec<usize>]) -> Self {
+        let mut edges = std::collections::HashMap::new();
+        for face in faces {
+            for k in 0..face.len() {
+                *edges
+                    .entry((face[k], face[(k + 1) % face.len()]))
+                    .or_insert(0) += 1;
+            }
+        }
+        DirectedEdges(edges)
+    }
+
+    fn count(&self, u: usize, v: usize) -> u32 {
+        self.0.get(&(u, v)).copied().unwrap_or(0)
+    }
+
+    /// Every edge of `face` used once in its direction and once in reverse.
+    fn consistent(&self, face: &[usize]) -> bool {
+        (0..face.len()).all(|k| {
+            let (u, v) = (face[k], face[(k + 1) % face.len()]);
+            self.count(u, v) == 1 && self.count(v, u) == 1
+        })
+    }
+}
+
+/// Outward winding: a face whose Newell normal points toward the vertex mean (interior), and
+/// whose edges agree with its neighbours', is wound clockwise.
+fn check_winding(
+    vertices: &[Vec3],
+    faces: &[Vec<usize>],
+    built: &[Face],
+    edges: &DirectedEdges,
+    tol: f64,
+) -> Result<(), PolyhedronError> {
+    let mean = vertices.iter().sum::<Vec3>() / vertices.len() as f64;
+    let inward: Vec<bool> = built
+        .iter()
+        .map(|fc| fc.offset - fc.normal.dot(&mean) < -tol)
+        .collect();
+    if inward.iter().all(|&i| i) {
+        return Err(face_err(
+            0,
+            "is wound clockwise seen from outside, as is every face (the solid is inside out)"
+                .into(),
+        ));
+    }
+    for (f, face) in faces.iter().enumerate() {
+        if inward[f] && !edges.consistent(face) {
+            return Err(face_err(
+                f,
+                "is wound clockwise seen from outside (its normal points into the solid)".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Closed: each directed edge once, its reverse once.
+fn check_closed(faces: &[Vec<usize>], edges: &DirectedEdges) -> Result<(), PolyhedronError> {
+    for (f, face) in faces.iter().enumerate() {
+        for k in 0..face.len() {
+            let (u, v) = (face[k], face[(k + 1) % face.len()]);
+            if edges.count(u, v) > 1 {
+                return Err(face_err(
+                    f,
+                    format!("edge {u}->{v} is used by more than one face in the same direction (inconsistent winding)"),
+                ));
+            }
+            match edges.count(v, u) {
+                0 => return Err(face_err(
+                    f,
+                    format!(
+                        "edge {u}->{v} is not shared with another face: the solid is not closed"
+                    ),
+                )),
+                1 => {}
+                _ => {
+                    return Err(face_err(
+                        f,
+                        format!("edge {u}->{v} is shared by more than two faces"),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Each face polygon convex (and simple): every corner left of every edge.
+fn check_face_polygons(vertices: &[Vec3], built: &[Face], tol: f64) -> Result<(), PolyhedronError> {
+    for (f, fc) in built.iter().enumerate() {
+        let pts: Vec<Vec3> = fc.vertices.iter().map(|&i| vertices[i]).collect();
+        for k in 0..pts.len() {
+            let e = pts[(k + 1) % pts.len()] - pts[k];
+            let side = fc.normal.cross(&e) / e.norm(); // points into the face
+            for (m, p) in pts.iter().enumerate() {
+                if side.dot(&(p - pts[k])) < -tol {
+                    return Err(face_err(
+                        f,
+                        format!(
+                            "is not a convex polygon (vertex {} is outside its edge {}->{})",
+                            fc.vertices[m],
+                            fc.vertices[k],
+                            fc.vertices[(k + 1) % pts.len()]
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Convex solid: every vertex on the inner side of every face plane.
+fn check_convex(vertices: &[Vec3], built: &[Face], tol: f64) -> Result<(), PolyhedronError> {
+    for (f, fc) in built.iter().enumerate() {
+        for (i, v) in vertices.iter().enumerate() {
+            let d = fc.normal.dot(v) - fc.offset;
+            if d > tol {
+                return Err(face_err(
+                    f,
+                    format!("the solid is not convex: vertex {i} lies {d:.3e} m outside this face's plane"),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
