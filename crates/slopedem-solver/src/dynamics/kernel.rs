@@ -3,7 +3,7 @@
 //!
 //! Per LP (contract "Lumped points"; seed section 3.1.2):
 //! - normal: total form from the current gap, δ = n·(p_a − p_b) (> 0 compression), Fn = kn·Ai·δ,
-//!   so nothing drifts; n is the bisector of the two faces' rotated normals (order-free, [`super::v3::contact_normal`]);
+//!   so nothing drifts; n is the fixed face's normal, or between two free blocks the bisector of their faces' rotated normals (order-free, [`super::v3::contact_normal`]);
 //! - shear: incremental, F_s ← (F_s projected on the current contact plane) − ks·Ai·Δu_s, with
 //!   Δu_s = v_rel,t·Δt from the half-step velocities;
 //! - no tension beyond t·Ai: an LP whose normal spring would pull harder opens, carries
@@ -61,6 +61,8 @@ struct Ctx<'a> {
     vel: &'a [[f64; 3]],
     omega: &'a [[f64; 3]],
     chunks: &'a [usize],
+    /// Free blocks come first in model order: a block index ≥ this is fixed.
+    n_free: usize,
     dt_shear: f64,
     loss: StrengthLoss,
 }
@@ -375,7 +377,7 @@ macro_rules! chunk_body {
                 ta,
                 tb,
                 n: if ROT {
-                    contact_normal(&ta, &tb, x.normal[ci])
+                    contact_normal(&ta, &tb, x.normal[ci], ia.max(ib) >= x.n_free)
                 } else {
                     x.normal[ci]
                 },
@@ -476,6 +478,7 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
         vel: &blocks.vel,
         omega: &blocks.omega,
         chunks,
+        n_free: blocks.n_free,
         dt_shear,
         loss,
     };

@@ -227,7 +227,8 @@ impl Model {
     pub fn normal(&self, c: usize) -> [f64; 3] {
         let (a, b) = (self.contacts.a[c] as usize, self.contacts.b[c] as usize);
         let t = &self.blocks.turn;
-        super::v3::contact_normal(&t[a], &t[b], self.contacts.normal[c])
+        let fixed = a.max(b) >= self.blocks.n_free;
+        super::v3::contact_normal(&t[a], &t[b], self.contacts.normal[c], fixed)
     }
     /// Current arms of LP `l` of contact `c` from a's and from b's centroid, world frame, m.
     pub fn arms(&self, c: usize, l: usize) -> ([f64; 3], [f64; 3]) {

@@ -1,13 +1,25 @@
 //! Small fixed-size vector, matrix and quaternion helpers on plain arrays, for the hot loops
 //! (predictable code generation over structure-of-arrays data).
 
-/// The contact normal of a face pair whose set-up normal (a's outward face normal) is `n0`:
-/// the bisector of a's rotated normal and the reverse of b's, (T_a·n0 + T_b·n0)/|…|, so that
-/// swapping a and b only flips its sign and the block order does not change the result
-/// (issue 12). Equal to T_a·n0 when both turns are equal (at set-up, or without rotation).
+/// The current normal (out of a) of a contact whose set-up normal is `n0` (a's outward face
+/// normal), for turns `turn_a`, `turn_b` since set-up; `fixed`: one of the two blocks is fixed.
+/// - With a fixed block: that block's face normal, which never turns (the contact plane is
+///   the fixed face, whichever block the contact lists first).
+/// - Between two free blocks: the bisector of a's rotated normal and the reverse of b's,
+///   (T_a·n0 + T_b·n0)/|…|, so that swapping a and b only flips its sign and the block order
+///   does not change the result (issue 12); T_a·n0 once the two faces have turned more than
+///   90° apart, where the bisector degenerates and the fixed contact topology no longer
+///   describes the blocks anyway.
 #[inline(always)]
-pub fn contact_normal(turn_a: &[f64; 9], turn_b: &[f64; 9], n0: [f64; 3]) -> [f64; 3] {
-    let s = add(mat_vec(turn_a, n0), mat_vec(turn_b, n0));
+pub fn contact_normal(turn_a: &[f64; 9], turn_b: &[f64; 9], n0: [f64; 3], fixed: bool) -> [f64; 3] {
+    if fixed {
+        return n0;
+    }
+    let (na, nb) = (mat_vec(turn_a, n0), mat_vec(turn_b, n0));
+    if dot(na, nb) <= 0.0 {
+        return na;
+    }
+    let s = add(na, nb);
     scale(s, 1.0 / dot(s, s).sqrt())
 }
 

@@ -500,12 +500,14 @@ fn check_closed(faces: &[Vec<usize>], edges: &DirectedEdges) -> Result<(), Polyh
                 ));
             }
             match edges.count(v, u) {
-                0 => return Err(face_err(
-                    f,
-                    format!(
+                0 => {
+                    return Err(face_err(
+                        f,
+                        format!(
                         "edge {u}->{v} is not shared with another face: the solid is not closed"
                     ),
-                )),
+                    ))
+                }
                 1 => {}
                 _ => {
                     return Err(face_err(

@@ -35,12 +35,7 @@ pub(crate) struct System {
 pub(crate) fn frame(m: &Model, c: usize) -> ([f64; 9], [f64; 9], [f64; 3], [f64; 3]) {
     let (a, b) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
     let (ta, tb) = (m.blocks.turn[a], m.blocks.turn[b]);
-    (
-        ta,
-        tb,
-        crate::dynamics::v3::contact_normal(&ta, &tb, m.contacts.normal[c]),
-        mat_vec(&tb, m.contacts.arm_b[c]),
-    )
+    (ta, tb, m.normal(c), mat_vec(&tb, m.contacts.arm_b[c]))
 }
 
 /// Arms of LP `l` from a's and b's centroids in the frame of [`frame`].

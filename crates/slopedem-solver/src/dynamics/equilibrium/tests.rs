@@ -94,14 +94,16 @@ fn mean_lp_displacement(m: &Model, eq: &Equilibrium, c: usize) -> ([f64; 3], [f6
 }
 
 /// Net force and moment on every free block from the real contact kernel (one force pass
-/// with no strength limit: cohesion, tensile strength and friction made unreachable) plus
+/// with no strength limit: cohesion and tensile strength made unreachable, no friction) plus
 /// gravity.
 fn kernel_net(m: &Model) -> Vec<[f64; 6]> {
     let mut k = m.clone();
     let n = k.lps.len();
     k.lps.cohesion = vec![1e100; n];
     k.lps.tension = vec![1e100; n];
-    k.contacts.tan_phi.iter_mut().for_each(|t| *t = 1e100);
+    // No friction term: with tension in the Coulomb limit (c·A + tan φ·Fn, Fn < 0 in
+    // tension) a huge tan φ would make a tensile LP weaker, not stronger.
+    k.contacts.tan_phi.iter_mut().for_each(|t| *t = 0.0);
     let chunks = chunk_bounds(k.n_contacts(), 512);
     contact_pass::<true, true, false, false>(
         &k.blocks,
