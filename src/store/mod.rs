@@ -11,6 +11,7 @@
 //!   PostgreSQL a claim token and an expiry), so a worker that lost its job (requeued after a
 //!   crash, or taken over after its lease ran out) cannot write into the new attempt's history.
 
+mod convert;
 pub mod postgres;
 pub mod sqlite;
 

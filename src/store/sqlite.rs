@@ -8,12 +8,13 @@
 //! `BEGIN IMMEDIATE`, so they take the write lock up front and wait on the busy timeout
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
+use super::convert::{parse_id, parse_status, summary_json, to_i64, to_u32, to_u64};
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, JobCursor, JobFilter,
     JobPage, JobProgress, JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch,
     Recovery, Requeued, SlideTransition, StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
 };
-use slopedem_solver::result::{BlockResult, EnergyRecord, ResultDoc};
+use slopedem_solver::result::{BlockResult, EnergyRecord};
 use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow, SqliteSynchronous,
 };
@@ -877,16 +878,6 @@ async fn insert_blocks(tx: &mut Tx, key: i64, blocks: &[BlockResult]) -> Result<
     Ok(())
 }
 
-/// The result document without its long arrays (energy, blocks).
-fn summary_json(doc: &ResultDoc) -> Result<String, StoreError> {
-    let mut v = serde_json::to_value(doc).map_err(|e| StoreError::Corrupt(e.to_string()))?;
-    if let Some(o) = v.as_object_mut() {
-        o.remove("energy");
-        o.remove("blocks");
-    }
-    serde_json::to_string(&v).map_err(|e| StoreError::Corrupt(e.to_string()))
-}
-
 fn job_from_row(r: &SqliteRow) -> Result<JobRecord, StoreError> {
     Ok(JobRecord {
         id: parse_id(&r.try_get::<String, _>("id")?)?,
@@ -915,26 +906,6 @@ fn job_from_row(r: &SqliteRow) -> Result<JobRecord, StoreError> {
         started_at: r.try_get("started_at")?,
         finished_at: r.try_get("finished_at")?,
     })
-}
-
-fn parse_id(s: &str) -> Result<Uuid, StoreError> {
-    Uuid::parse_str(s).map_err(|e| StoreError::Corrupt(format!("job id {s:?}: {e}")))
-}
-
-fn parse_status(s: &str) -> Result<JobStatus, StoreError> {
-    JobStatus::parse(s).ok_or_else(|| StoreError::Corrupt(format!("job status {s:?}")))
-}
-
-fn to_i64(v: u64, what: &str) -> Result<i64, StoreError> {
-    i64::try_from(v).map_err(|_| StoreError::OutOfRange(format!("{what} = {v}")))
-}
-
-fn to_u64(v: i64, what: &str) -> Result<u64, StoreError> {
-    u64::try_from(v).map_err(|_| StoreError::Corrupt(format!("{what} = {v}")))
-}
-
-fn to_u32(v: i64, what: &str) -> Result<u32, StoreError> {
-    u32::try_from(v).map_err(|_| StoreError::Corrupt(format!("{what} = {v}")))
 }
 
 #[cfg(test)]
