@@ -31,8 +31,7 @@ fn python() -> String {
     std::env::var("PYTHON").unwrap_or_else(|_| "python3".to_string())
 }
 
-#[test]
-fn a_generated_python_client_submits_polls_and_reads_a_typed_result() {
+fn a_generated_python_client_submits_polls_and_reads_a_typed_result(db: TestDb) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("slopedem_client");
     run(
@@ -54,7 +53,6 @@ fn a_generated_python_client_submits_polls_and_reads_a_typed_result() {
         "Kinematics was not generated"
     );
 
-    let db = TestDb::sqlite();
     let mut cfg = config(&db.path);
     cfg.api_token = Some("py-client-token".to_string());
     let server = Server::start(cfg);
@@ -83,9 +81,7 @@ fn a_generated_python_client_submits_polls_and_reads_a_typed_result() {
     server.shutdown();
 }
 
-#[test]
-fn schemathesis_with_every_check_finds_nothing() {
-    let db = TestDb::sqlite();
+fn schemathesis_with_every_check_finds_nothing(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 1;
     cfg.api_token = Some("st-token".to_string());
@@ -121,3 +117,8 @@ fn schemathesis_with_every_check_finds_nothing() {
     eprintln!("{stdout}");
     server.shutdown();
 }
+
+crate::both_stores_blocking!(
+    a_generated_python_client_submits_polls_and_reads_a_typed_result,
+    schemathesis_with_every_check_finds_nothing,
+);

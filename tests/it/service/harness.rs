@@ -124,6 +124,30 @@ macro_rules! both_stores {
     };
 }
 
+/// [`both_stores!`] for blocking tests: each listed `fn name(db: TestDb)` runs once per
+/// store, as `sqlite_blocking::name` and `postgres_blocking::name`.
+#[macro_export]
+macro_rules! both_stores_blocking {
+    ($($name:ident),* $(,)?) => {
+        mod sqlite_blocking {
+            $(
+                #[test]
+                fn $name() {
+                    super::$name($crate::service::harness::TestDb::sqlite())
+                }
+            )*
+        }
+        mod postgres_blocking {
+            $(
+                #[test]
+                fn $name() {
+                    super::$name($crate::service::harness::TestDb::postgres())
+                }
+            )*
+        }
+    };
+}
+
 /// A service config for tests: ephemeral port, fast flushes and polls, one solver thread, a
 /// short lease (PostgreSQL).
 pub fn config(db: &Path) -> ServiceConfig {

@@ -3,7 +3,7 @@
 //! body and idle timeouts; the connection limit; the submission limit.
 //! Raw TCP to 127.0.0.1 servers started here, every wait bounded.
 
-use super::harness::{config, spec, Client, Server, TestDb, SLIDING_BLOCK};
+use super::harness::{config, spec, Client, Server, StoreKind, TestDb, SLIDING_BLOCK};
 use serde_json::Value;
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
@@ -82,9 +82,7 @@ fn closed_within(s: &mut TcpStream, within: Duration) -> bool {
     }
 }
 
-#[test]
-fn hypers_own_rejections_come_in_the_error_shape() {
-    let db = TestDb::sqlite();
+fn hypers_own_rejections_come_in_the_error_shape(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -133,9 +131,7 @@ fn hypers_own_rejections_come_in_the_error_shape() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn a_body_that_is_not_json_is_415_and_a_missing_content_type_is_accepted() {
-    let db = TestDb::sqlite();
+async fn a_body_that_is_not_json_is_415_and_a_missing_content_type_is_accepted(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -179,9 +175,7 @@ async fn a_body_that_is_not_json_is_415_and_a_missing_content_type_is_accepted()
     server.shutdown();
 }
 
-#[tokio::test]
-async fn unknown_v1_routes_and_wrong_methods_ask_for_the_token_first() {
-    let db = TestDb::sqlite();
+async fn unknown_v1_routes_and_wrong_methods_ask_for_the_token_first(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.api_token = Some("tok-19".to_string());
@@ -218,9 +212,7 @@ async fn unknown_v1_routes_and_wrong_methods_ask_for_the_token_first() {
     server.shutdown();
 }
 
-#[test]
-fn slow_heads_idle_connections_and_trickled_bodies_are_cut_off() {
-    let db = TestDb::sqlite();
+fn slow_heads_idle_connections_and_trickled_bodies_are_cut_off(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.header_read_timeout = Duration::from_millis(600);
@@ -289,9 +281,7 @@ fn slow_heads_idle_connections_and_trickled_bodies_are_cut_off() {
     server.shutdown();
 }
 
-#[test]
-fn connections_over_the_limit_get_503_in_the_error_shape() {
-    let db = TestDb::sqlite();
+fn connections_over_the_limit_get_503_in_the_error_shape(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.max_connections = 4;
@@ -330,9 +320,7 @@ fn connections_over_the_limit_get_503_in_the_error_shape() {
     server.shutdown();
 }
 
-#[tokio::test]
-async fn long_labels_and_ids_are_422_and_trailing_data_is_400() {
-    let db = TestDb::sqlite();
+async fn long_labels_and_ids_are_422_and_trailing_data_is_400(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -400,9 +388,7 @@ async fn long_labels_and_ids_are_422_and_trailing_data_is_400() {
     server.shutdown();
 }
 
-#[test]
-fn submissions_over_the_concurrency_limit_wait_then_get_503() {
-    let db = TestDb::sqlite();
+fn submissions_over_the_concurrency_limit_wait_then_get_503(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     cfg.max_concurrent_submits = 1;
@@ -434,9 +420,7 @@ fn submissions_over_the_concurrency_limit_wait_then_get_503() {
 /// by parsing the stored scene again (issue 19, item 3): with the stored scene text replaced,
 /// the list is unchanged. A job stored before the ids were kept (NULL) still gets them, from
 /// an ids-only parse on a blocking thread.
-#[tokio::test]
-async fn slides_of_a_queued_job_do_not_reparse_the_stored_scene() {
-    let db = TestDb::sqlite();
+async fn slides_of_a_queued_job_do_not_reparse_the_stored_scene(db: TestDb) {
     let mut cfg = config(&db.path);
     cfg.workers = 0;
     let server = Server::start(cfg);
@@ -453,24 +437,16 @@ async fn slides_of_a_queued_job_do_not_reparse_the_stored_scene() {
     let before = ids(&c.get("/v1/jobs/{id}/slides", &[&id], "step=0").await);
     assert_eq!(before, ["base", "b1"]);
 
-    let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", db.path.display()))
-        .await
-        .unwrap();
-    sqlx::query(
-        "UPDATE jobs SET scene = '{\"blocks\": [{\"id\": \"from-the-scene\"}]}' WHERE id = ?1",
+    execute_on(
+        &db,
+        "UPDATE jobs SET scene = '{\"blocks\": [{\"id\": \"from-the-scene\"}]}' WHERE id = $1",
+        &id,
     )
-    .bind(&id)
-    .execute(&pool)
-    .await
-    .unwrap();
+    .await;
     let r = c.get("/v1/jobs/{id}/slides", &[&id], "step=0").await;
     assert_eq!(ids(&r), before, "the stored ids are used: {}", r.text);
 
-    sqlx::query("UPDATE jobs SET block_ids = NULL WHERE id = ?1")
-        .bind(&id)
-        .execute(&pool)
-        .await
-        .unwrap();
+    execute_on(&db, "UPDATE jobs SET block_ids = NULL WHERE id = $1", &id).await;
     let r = c.get("/v1/jobs/{id}/slides", &[&id], "step=0").await;
     assert_eq!(
         ids(&r),
@@ -478,6 +454,38 @@ async fn slides_of_a_queued_job_do_not_reparse_the_stored_scene() {
         "legacy rows fall back to the scene: {}",
         r.text
     );
-    pool.close().await;
     server.shutdown();
 }
+
+/// Runs `sql`, whose one parameter `$1` is the job id, on the test database directly.
+async fn execute_on(db: &TestDb, sql: &str, id: &str) {
+    match db.kind {
+        StoreKind::Sqlite => {
+            let url = format!("sqlite://{}", db.path.display());
+            let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
+            let sql = sql.replace("$1", "?1");
+            sqlx::query(sqlx::AssertSqlSafe(sql)).bind(id).execute(&pool).await.unwrap();
+            pool.close().await;
+        }
+        StoreKind::Postgres => {
+            let pool = sqlx::PgPool::connect(db.url()).await.unwrap();
+            let sql = sql.replace("$1", "$1::uuid");
+            sqlx::query(sqlx::AssertSqlSafe(sql)).bind(id).execute(&pool).await.unwrap();
+            pool.close().await;
+        }
+    }
+}
+
+crate::both_stores!(
+    a_body_that_is_not_json_is_415_and_a_missing_content_type_is_accepted,
+    unknown_v1_routes_and_wrong_methods_ask_for_the_token_first,
+    long_labels_and_ids_are_422_and_trailing_data_is_400,
+    slides_of_a_queued_job_do_not_reparse_the_stored_scene,
+);
+
+crate::both_stores_blocking!(
+    hypers_own_rejections_come_in_the_error_shape,
+    slow_heads_idle_connections_and_trickled_bodies_are_cut_off,
+    connections_over_the_limit_get_503_in_the_error_shape,
+    submissions_over_the_concurrency_limit_wait_then_get_503,
+);
