@@ -464,13 +464,21 @@ async fn execute_on(db: &TestDb, sql: &str, id: &str) {
             let url = format!("sqlite://{}", db.path.display());
             let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
             let sql = sql.replace("$1", "?1");
-            sqlx::query(sqlx::AssertSqlSafe(sql)).bind(id).execute(&pool).await.unwrap();
+            sqlx::query(sqlx::AssertSqlSafe(sql))
+                .bind(id)
+                .execute(&pool)
+                .await
+                .unwrap();
             pool.close().await;
         }
         StoreKind::Postgres => {
             let pool = sqlx::PgPool::connect(db.url()).await.unwrap();
             let sql = sql.replace("$1", "$1::uuid");
-            sqlx::query(sqlx::AssertSqlSafe(sql)).bind(id).execute(&pool).await.unwrap();
+            sqlx::query(sqlx::AssertSqlSafe(sql))
+                .bind(id)
+                .execute(&pool)
+                .await
+                .unwrap();
             pool.close().await;
         }
     }
