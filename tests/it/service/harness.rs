@@ -554,3 +554,29 @@ pub fn in_process(scene: &str) -> slopedem_solver::result::ResultDoc {
     )
     .expect("run")
 }
+
+/// Spawns the real `slopedem serve` binary on 127.0.0.1 (a free port) with `args` after
+/// `--bind`, and returns the child and its base URL, read from the line it prints once it
+/// listens (`slopedem listening on URL`).
+pub fn spawn_serve(args: &[&std::ffi::OsStr]) -> (std::process::Child, String) {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_slopedem"))
+        .args(["serve", "--bind", "127.0.0.1:0"])
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("slopedem serve starts");
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().expect("stdout"))
+        .read_line(&mut line)
+        .expect("a line");
+    let url = line
+        .trim()
+        .strip_prefix("slopedem listening on ")
+        .unwrap_or_else(|| panic!("{args:?}: {line:?}"))
+        .to_string();
+    (child, url)
+}

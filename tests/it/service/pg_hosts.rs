@@ -4,11 +4,10 @@
 //! records show that no job ever ran on two hosts at once.
 
 use super::faults::scene_taking;
-use super::harness::{in_process, Client, TestDb};
+use super::harness::{in_process, spawn_serve, Client, TestDb};
 use slopedem_solver::result::EnergyRecord;
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 /// The lease of the two hosts (short, so the killed host's jobs come back soon).
@@ -21,36 +20,20 @@ struct Host {
 
 impl Host {
     fn start(db: &str, name: &str) -> Host {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_slopedem"))
-            .args([
-                "serve",
-                "--bind",
-                "127.0.0.1:0",
-                "--workers",
-                "2",
-                "--threads",
-                "1",
-                "--lease-seconds",
-                LEASE_SECONDS,
-                "--host-id",
-                name,
-                "--db",
-                db,
-            ])
-            .env("RUST_LOG", "warn")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("slopedem serve starts");
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().expect("stdout"))
-            .read_line(&mut line)
-            .expect("a line");
-        let url = line
-            .trim()
-            .strip_prefix("slopedem listening on ")
-            .unwrap_or_else(|| panic!("{name}: {line:?}"))
-            .to_string();
+        let args = [
+            "--workers",
+            "2",
+            "--threads",
+            "1",
+            "--lease-seconds",
+            LEASE_SECONDS,
+            "--host-id",
+            name,
+            "--db",
+            db,
+        ];
+        let args: Vec<&std::ffi::OsStr> = args.iter().map(std::ffi::OsStr::new).collect();
+        let (child, url) = spawn_serve(&args);
         Host { child, url }
     }
 

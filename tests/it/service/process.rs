@@ -2,11 +2,10 @@
 //! and after `kill -9` the next server finishes the job with clean history.
 
 use super::faults::{endless_scene, scene_taking};
-use super::harness::{config, Client, Server, TestDb};
+use super::harness::{config, spawn_serve, Client, Server, TestDb};
 use slopedem_solver::analysis::{run, NoObserver, RunOptions};
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 /// A `slopedem serve` child process, killed if the test ends early.
@@ -17,34 +16,18 @@ struct ServeProcess {
 
 impl ServeProcess {
     fn start(db: &Path) -> ServeProcess {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_slopedem"))
-            .args([
-                "serve",
-                "--bind",
-                "127.0.0.1:0",
-                "--workers",
-                "1",
-                "--threads",
-                "1",
-                "--lease-seconds",
-                "5",
-                "--db",
-            ])
-            .arg(db)
-            .env("RUST_LOG", "warn")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("slopedem serve starts");
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().expect("stdout"))
-            .read_line(&mut line)
-            .expect("a line");
-        let url = line
-            .trim()
-            .strip_prefix("slopedem listening on ")
-            .unwrap_or_else(|| panic!("{line:?}"))
-            .to_string();
+        let args = [
+            "--workers",
+            "1",
+            "--threads",
+            "1",
+            "--lease-seconds",
+            "5",
+            "--db",
+        ];
+        let mut args: Vec<&std::ffi::OsStr> = args.iter().map(std::ffi::OsStr::new).collect();
+        args.push(db.as_os_str());
+        let (child, url) = spawn_serve(&args);
         ServeProcess { child, url }
     }
 
