@@ -39,3 +39,22 @@ pub(super) fn to_u64(v: i64, what: &str) -> Result<u64, StoreError> {
 pub(super) fn to_u32(v: i64, what: &str) -> Result<u32, StoreError> {
     u32::try_from(v).map_err(|_| StoreError::Corrupt(format!("{what} = {v}")))
 }
+
+/// The six optional start columns of a stored block (idx..irz) from its result: the
+/// equilibrium start's displacement and rotation, or six NULLs for a run started at rest.
+pub(super) fn initial_columns(b: &slopedem_solver::result::BlockResult) -> [Option<f64>; 6] {
+    let (d, r) = (b.initial_displacement, b.initial_rotation);
+    [
+        d.map(|v| v[0]),
+        d.map(|v| v[1]),
+        d.map(|v| v[2]),
+        r.map(|v| v[0]),
+        r.map(|v| v[1]),
+        r.map(|v| v[2]),
+    ]
+}
+
+/// Three optional columns read back as one optional vector (present only when all are).
+pub(super) fn optional_triple(a: Option<f64>, b: Option<f64>, c: Option<f64>) -> Option<[f64; 3]> {
+    Some([a?, b?, c?])
+}

@@ -19,7 +19,9 @@
 //!
 //! Times are the database's (`now()`), so hosts' clocks do not matter.
 
-use super::convert::{parse_id, parse_status, summary_json, to_i64, to_u32, to_u64};
+use super::convert::{
+    initial_columns, optional_triple, parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
+};
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, EnergyQuery, Finish, JobCursor, JobFilter, JobPage,
     JobProgress, JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch,
@@ -613,8 +615,8 @@ impl PgStore {
 
     async fn do_blocks(&self, id: Uuid) -> Result<Vec<BlockResult>, StoreError> {
         let rows = sqlx::query(
-            "SELECT block_id, fixed, sliding, first_sliding_step, dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz \
-             FROM blocks WHERE job = (SELECT seq FROM jobs WHERE id = $1::uuid) ORDER BY block_index",
+            "SELECT block_id, fixed, sliding, first_sliding_step, dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, \
+             idx, idy, idz, irx, iry, irz FROM blocks WHERE job = (SELECT seq FROM jobs WHERE id = $1::uuid) ORDER BY block_index",
         )
         .bind(id.to_string())
         .fetch_all(&self.pool)
@@ -623,6 +625,9 @@ impl PgStore {
             .map(|r| {
                 let v = |a: &str, b: &str, c: &str| -> Result<[f64; 3], StoreError> {
                     Ok([r.try_get(a)?, r.try_get(b)?, r.try_get(c)?])
+                };
+                let o = |a: &str, b: &str, c: &str| -> Result<Option<[f64; 3]>, StoreError> {
+                    Ok(optional_triple(r.try_get(a)?, r.try_get(b)?, r.try_get(c)?))
                 };
                 Ok(BlockResult {
                     id: r.try_get("block_id")?,
@@ -636,6 +641,8 @@ impl PgStore {
                     rotation: v("rx", "ry", "rz")?,
                     velocity: v("vx", "vy", "vz")?,
                     angular_velocity: v("wx", "wy", "wz")?,
+                    initial_displacement: o("idx", "idy", "idz")?,
+                    initial_rotation: o("irx", "iry", "irz")?,
                 })
             })
             .collect()
@@ -964,6 +971,8 @@ async fn insert_blocks(tx: &mut Tx, key: i64, blocks: &[BlockResult]) -> Result<
         let mut sliding = Vec::with_capacity(chunk.len());
         let mut first = Vec::with_capacity(chunk.len());
         let mut cols: [Vec<f64>; 12] = std::array::from_fn(|_| Vec::with_capacity(chunk.len()));
+        let mut start: [Vec<Option<f64>>; 6] =
+            std::array::from_fn(|_| Vec::with_capacity(chunk.len()));
         for (i, b) in chunk.iter().enumerate() {
             index.push(
                 i64::try_from(base + i)
@@ -986,13 +995,17 @@ async fn insert_blocks(tx: &mut Tx, key: i64, blocks: &[BlockResult]) -> Result<
             for (col, x) in cols.iter_mut().zip(values) {
                 col.push(*x);
             }
+            for (col, x) in start.iter_mut().zip(initial_columns(b)) {
+                col.push(x);
+            }
         }
         let mut q = sqlx::query(
             "INSERT INTO blocks (job, block_index, block_id, fixed, sliding, first_sliding_step, \
-             dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz) \
+             dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, idx, idy, idz, irx, iry, irz) \
              SELECT $1, * FROM UNNEST($2::int8[], $3::text[], $4::bool[], $5::bool[], $6::int8[], \
              $7::float8[], $8::float8[], $9::float8[], $10::float8[], $11::float8[], $12::float8[], \
-             $13::float8[], $14::float8[], $15::float8[], $16::float8[], $17::float8[], $18::float8[])",
+             $13::float8[], $14::float8[], $15::float8[], $16::float8[], $17::float8[], $18::float8[], \
+             $19::float8[], $20::float8[], $21::float8[], $22::float8[], $23::float8[], $24::float8[])",
         )
         .bind(key)
         .bind(index)
@@ -1001,6 +1014,9 @@ async fn insert_blocks(tx: &mut Tx, key: i64, blocks: &[BlockResult]) -> Result<
         .bind(sliding)
         .bind(first);
         for col in cols {
+            q = q.bind(col);
+        }
+        for col in start {
             q = q.bind(col);
         }
         q.execute(&mut **tx).await?;

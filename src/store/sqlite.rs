@@ -8,7 +8,9 @@
 //! `BEGIN IMMEDIATE`, so they take the write lock up front and wait on the busy timeout
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
-use super::convert::{parse_id, parse_status, summary_json, to_i64, to_u32, to_u64};
+use super::convert::{
+    initial_columns, optional_triple, parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
+};
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, JobCursor, JobFilter,
     JobPage, JobProgress, JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch,
@@ -456,8 +458,8 @@ impl SqliteStore {
 
     async fn do_blocks(&self, id: Uuid) -> Result<Vec<BlockResult>, StoreError> {
         let rows = sqlx::query(
-            "SELECT block_id, fixed, sliding, first_sliding_step, dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz \
-             FROM blocks WHERE job = (SELECT seq FROM jobs WHERE id = ?1) ORDER BY block_index",
+            "SELECT block_id, fixed, sliding, first_sliding_step, dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, \
+             idx, idy, idz, irx, iry, irz FROM blocks WHERE job = (SELECT seq FROM jobs WHERE id = ?1) ORDER BY block_index",
         )
         .bind(id.to_string())
         .fetch_all(&self.pool)
@@ -466,6 +468,9 @@ impl SqliteStore {
             .map(|r| {
                 let v = |a: &str, b: &str, c: &str| -> Result<[f64; 3], StoreError> {
                     Ok([r.try_get(a)?, r.try_get(b)?, r.try_get(c)?])
+                };
+                let o = |a: &str, b: &str, c: &str| -> Result<Option<[f64; 3]>, StoreError> {
+                    Ok(optional_triple(r.try_get(a)?, r.try_get(b)?, r.try_get(c)?))
                 };
                 Ok(BlockResult {
                     id: r.try_get("block_id")?,
@@ -479,6 +484,8 @@ impl SqliteStore {
                     rotation: v("rx", "ry", "rz")?,
                     velocity: v("vx", "vy", "vz")?,
                     angular_velocity: v("wx", "wy", "wz")?,
+                    initial_displacement: o("idx", "idy", "idz")?,
+                    initial_rotation: o("irx", "iry", "irz")?,
                 })
             })
             .collect()
@@ -855,8 +862,8 @@ async fn insert_blocks(tx: &mut Tx, key: i64, blocks: &[BlockResult]) -> Result<
             .transpose()?;
         let mut q = sqlx::query(
             "INSERT INTO blocks (job, block_index, block_id, fixed, sliding, first_sliding_step, \
-             dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz) \
-             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+             dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, idx, idy, idz, irx, iry, irz) \
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
         )
         .bind(key)
         .bind(index)
@@ -872,6 +879,9 @@ async fn insert_blocks(tx: &mut Tx, key: i64, blocks: &[BlockResult]) -> Result<
             .chain(&b.angular_velocity)
         {
             q = q.bind(*x);
+        }
+        for x in initial_columns(b) {
+            q = q.bind(x);
         }
         q.execute(&mut **tx).await?;
     }

@@ -2,6 +2,7 @@
 
 mod accuracy;
 mod fos;
+mod initial;
 mod physics;
 mod scene_errors;
 mod service;

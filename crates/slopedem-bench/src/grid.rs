@@ -85,6 +85,7 @@ pub fn grid_scene(nx: usize, ny: usize, nz: usize, steps: u64) -> Scene {
             analysis: Default::default(),
             fos: None,
             max_wall_seconds: None,
+            initial: None,
         },
     }
 }
@@ -101,7 +102,10 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
         .build()?;
     let line = pool.install(|| -> anyhow::Result<serde_json::Value> {
         let t0 = Instant::now();
-        let scene = grid_scene(args.nx, args.ny, args.nz, args.steps);
+        let mut scene = grid_scene(args.nx, args.ny, args.nz, args.steps);
+        if args.equilibrium {
+            scene.control.initial = Some(slopedem_solver::scene::Initial::Equilibrium);
+        }
         slopedem_solver::scene::validate_scene(&scene)?;
         slopedem_solver::memory::memtrace("scene generated");
         // The bench owns its scene: set-up takes the block list and releases it.
@@ -144,6 +148,7 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
             "rss_after_setup_bytes": rss_after_setup,
             "model_bytes": { "blocks": model_blocks, "contacts": model_contacts, "lumped_points": model_lps,
                              "total": model_blocks + model_contacts + model_lps },
+            "initial": run.built.start.as_ref().map(|s| &s.report),
             "state_hash": state_hash(&run.built.model),
             "outcome": run.end.outcome.as_str(),
         }))

@@ -81,6 +81,10 @@ pub struct GridArgs {
     /// Force every optional term into the step loop, to measure what the plan saves.
     #[arg(long)]
     pub full_plan: bool,
+    /// Start from the static equilibrium (`control.initial: "equilibrium"`) and report the
+    /// solve (`initial`: method, seconds, residual, ...); default: at rest, as in version 1.
+    #[arg(long)]
+    pub equilibrium: bool,
 }
 
 /// Runs a benchmark subcommand.

@@ -4,7 +4,8 @@
 use super::{peak_rss_bytes, SlopeArgs};
 use serde_json::json;
 use slopedem_solver::analysis::kinematics;
-use slopedem_solver::dynamics::{build_model, frequency_bound};
+use slopedem_solver::dynamics::equilibrium::{EquilibriumOptions, StrengthRule};
+use slopedem_solver::dynamics::{build_model, frequency_bound, start_from_equilibrium};
 use slopedem_solver::scene::{parse_scene, Scene};
 use std::time::Instant;
 
@@ -51,7 +52,10 @@ pub fn slope_document(spacing: f64) -> serde_json::Value {
 /// joints, [`slopedem_solver::slope::generate`]), `setup_seconds` (the model from that
 /// assembly: lumped points, mass properties, the time-step bound), `kinematics_seconds`
 /// (with `--kinematics`: [`kinematics::report`] on the same assembly, as a run makes it; else
-/// null), `removable_bodies` (likewise), `peak_rss_bytes`.
+/// null), `removable_bodies` (likewise), `equilibrium_seconds` and `initial` (the
+/// equilibrium start a slope run makes by default: [`start_from_equilibrium`] on the built
+/// model, with its method, residual and iterations), `peak_rss_before_equilibrium_bytes`,
+/// `peak_rss_bytes`.
 pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
@@ -82,10 +86,19 @@ pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
             (None, None)
         };
         let t1 = Instant::now();
-        let built = build_model(&scene, assembly, None)?;
+        let mut built = build_model(&scene, assembly, None)?;
         let _bound = frequency_bound(&built.model, built.plan.rotation);
         let setup_seconds = t1.elapsed().as_secs_f64();
         let (contacts, lps) = (built.model.n_contacts(), built.model.n_lps());
+        let rss_before_equilibrium = peak_rss_bytes();
+        let t3 = Instant::now();
+        let warnings = start_from_equilibrium(
+            &mut built,
+            &EquilibriumOptions::default(),
+            StrengthRule::LostOnSlipOrOpen,
+        );
+        let equilibrium_seconds = t3.elapsed().as_secs_f64();
+        let initial = built.start.take().map(|s| s.report);
         drop(built);
         Ok(json!({
             "bench": "slope",
@@ -101,6 +114,10 @@ pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
             "generate_seconds": generate_seconds,
             "setup_seconds": setup_seconds,
             "kinematics_seconds": kinematics_seconds,
+            "equilibrium_seconds": equilibrium_seconds,
+            "initial": initial,
+            "initial_warnings": warnings,
+            "peak_rss_before_equilibrium_bytes": rss_before_equilibrium,
             "removable_bodies": removable,
             "peak_rss_bytes": peak_rss_bytes(),
         }))

@@ -70,6 +70,82 @@ pub struct BlockResult {
     pub velocity: [f64; 3],
     /// Angular velocity, rad/s, world frame.
     pub angular_velocity: [f64; 3],
+    /// Centroid displacement of the equilibrium start from the given geometry, m (contract
+    /// 1.1 §1; present when the run started from `equilibrium`; `displacement` is measured
+    /// from the equilibrium state). Zero for fixed and unsupported blocks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_displacement: Option<[f64; 3]>,
+    /// Rotation vector (axis × angle, rad) of the equilibrium start from the given
+    /// orientation; present with `initial_displacement`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_rotation: Option<[f64; 3]>,
+}
+
+/// How the initial state was found (contract 1.1 §1, `control.initial: "equilibrium"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InitialReport {
+    /// The linear solver: `"cholesky"` (sparse LLᵀ, faer) or `"pcg"` (block-Jacobi
+    /// conjugate gradient); `"none"` when no system was solved (no supported free block, or
+    /// the solve failed: see `error`; the run then starts as given).
+    pub method: String,
+    /// ‖K·u − f‖/‖f‖ of the linear system (0 when there is no load).
+    pub residual: f64,
+    /// Wall time of the solve and its corrections, s.
+    pub seconds: f64,
+    /// Largest equilibrium displacement of a block from the given geometry, |u| + |θ|·L
+    /// (L the block's size), m.
+    pub max_displacement: f64,
+    /// Unknowns solved for (6 per supported free block).
+    pub unknowns: usize,
+    /// PCG iterations (0 for Cholesky).
+    pub iterations: usize,
+    /// Modified-Newton corrections that balanced the geometrically exact contact forces.
+    pub corrections: usize,
+    /// Largest out-of-balance force of a block at the start, relative to the largest block
+    /// load.
+    pub imbalance: f64,
+    /// Elastic energy in the springs at the start, J.
+    pub elastic_energy: f64,
+    /// Free blocks that no chain of contacts ties to a fixed block: no static equilibrium,
+    /// they start as given (a warning names them too).
+    pub unsupported: Vec<String>,
+    /// Whether every LP is within its strength at the start (the linear equilibrium went on
+    /// to open the LPs it asked for tension they lack and to slip those beyond Mohr–Coulomb);
+    /// false: the joints cannot carry the static loads (a block slides) and the run starts
+    /// from the linear equilibrium.
+    #[serde(default)]
+    pub admissible: bool,
+    /// LPs open at the start.
+    #[serde(default)]
+    pub open_lps: usize,
+    /// LPs at their Mohr–Coulomb limit at the start.
+    #[serde(default)]
+    pub slipping_lps: usize,
+    /// Rounds of the search for the admissible state (0: the linear state was admissible).
+    #[serde(default)]
+    pub rounds: usize,
+    /// Free blocks the joints cannot hold (every LP open or slipping): the start balances
+    /// them but for their acceleration along the directions their contacts leave free, so
+    /// they start sliding without a transient.
+    #[serde(default)]
+    pub sliding_blocks: Vec<String>,
+    /// Why no equilibrium was found (singular or ill-conditioned system), when it was not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+impl InitialReport {
+    fn is_finite(&self) -> bool {
+        [
+            self.residual,
+            self.seconds,
+            self.max_displacement,
+            self.imbalance,
+            self.elastic_energy,
+        ]
+        .iter()
+        .all(|x| x.is_finite())
+    }
 }
 
 /// Resolved stiffness of one joint.
@@ -148,6 +224,10 @@ pub struct Settings {
     pub rotation: bool,
     /// The rule by which blocks are flagged sliding.
     pub sliding_rule: String,
+    /// The start the run used: `"at_rest"` or `"equilibrium"` (control.initial, default
+    /// resolved).
+    #[serde(default)]
+    pub initial: String,
 }
 
 /// `diagnostics.settings.stop`: the stop rule used, defaults resolved. Its fields are in
@@ -242,6 +322,10 @@ pub struct ResultDoc {
     /// Factor of safety, for `analysis: "fos"`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fos: Option<FosReport>,
+    /// How the equilibrium start was found, when the run started from `equilibrium`
+    /// (`diagnostics.settings.initial`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial: Option<InitialReport>,
     /// Kinematic (Markland) and limit-equilibrium (Hoek–Bray) check, for scenes in the slope
     /// form; the fields are described in [`crate::analysis::kinematics`] and docs/slope-form.md.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -262,6 +346,7 @@ impl ResultDoc {
             && self.joints.values().all(JointReport::is_finite)
             && self.diagnostics.is_finite()
             && self.fos.as_ref().is_none_or(FosReport::is_finite)
+            && self.initial.as_ref().is_none_or(InitialReport::is_finite)
             && crate::finite::all_finite(&self.kinematics)
     }
 }
@@ -281,6 +366,8 @@ impl BlockResult {
             .chain(&self.rotation)
             .chain(&self.velocity)
             .chain(&self.angular_velocity)
+            .chain(self.initial_displacement.iter().flatten())
+            .chain(self.initial_rotation.iter().flatten())
             .all(|x| x.is_finite())
     }
 }

@@ -9,11 +9,13 @@
 use super::kinematics::KinematicsReport;
 use super::stop::{RunEnd, SceneStop, StopRule};
 use super::{Control, Observer, Progress, RunError, RunOptions};
+use crate::dynamics::equilibrium::{EquilibriumOptions, StrengthRule};
+use crate::dynamics::start_from_equilibrium;
 use crate::dynamics::{frequency_bound, v3, Built, DivergenceGuard, Simulation, TimeStepBound};
 use crate::result::{
     BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings,
 };
-use crate::scene::Scene;
+use crate::scene::{Analysis, Initial, Scene};
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 use std::time::Instant;
@@ -57,7 +59,9 @@ pub struct Prepared {
     pub kinematics: Option<KinematicsReport>,
 }
 
-/// Builds the model of `scene` and chooses its time step (contract "Control"). The scene's
+/// Builds the model of `scene`, moves it to its static equilibrium when the run starts from
+/// one (`control.initial`, [`Scene::initial`]) and chooses its time step (contract
+/// "Control"). The scene's
 /// block list is released once its polyhedra are built ([`crate::assembly::assemble`]); the
 /// rest is kept in [`Prepared::scene`]. A slope's kinematic check reads the assembly first
 /// (the same blocks and contact faces), then set-up ([`crate::dynamics::build_model`])
@@ -66,7 +70,17 @@ pub fn prepare(mut scene: Scene) -> Result<Prepared, RunError> {
     let t0 = Instant::now();
     let assembly = crate::assembly::assemble(&mut scene)?;
     let kinematics = super::kinematics::report(&scene, &assembly);
-    let built = crate::dynamics::build_model(&scene, assembly, None)?;
+    let mut built = crate::dynamics::build_model(&scene, assembly, None)?;
+    if scene.initial() == Initial::Equilibrium {
+        // A factor-of-safety search treats joints as perfectly plastic (bonds lost only where
+        // an LP opens), a dynamic run by the contract's peak-then-residual rule.
+        let rule = match scene.control.analysis {
+            Analysis::Fos => StrengthRule::LostOnOpen,
+            Analysis::Dynamic => StrengthRule::LostOnSlipOrOpen,
+        };
+        let w = start_from_equilibrium(&mut built, &EquilibriumOptions::default(), rule);
+        built.warnings.extend(w);
+    }
     let mut p = choose_time_step(scene, built, t0)?;
     p.kinematics = kinematics;
     Ok(p)
@@ -395,13 +409,18 @@ fn block_results(run: &Run, warnings: &mut Vec<String>) -> Vec<BlockResult> {
                 rotation: [0.0; 3],
                 velocity: [0.0; 3],
                 angular_velocity: [0.0; 3],
+                initial_displacement: built.start.as_ref().map(|_| [0.0; 3]),
+                initial_rotation: built.start.as_ref().map(|_| [0.0; 3]),
             });
             continue;
         }
         let mut bad = false;
         let disp = finite_or_zero(v3::sub(b.pos[mi], b.pos0[mi]), &mut bad);
-        let dq = v3::qmul(b.quat[mi], v3::q_conj(b.quat0[mi]));
-        let rotation = finite_or_zero(v3::q_to_rotation_vector(dq), &mut bad);
+        let rotation = match &built.start {
+            Some(start) => start.rotation_from_start(mi, b.quat[mi]),
+            None => v3::q_to_rotation_vector(v3::qmul(b.quat[mi], v3::q_conj(b.quat0[mi]))),
+        };
+        let rotation = finite_or_zero(rotation, &mut bad);
         let velocity = finite_or_zero(b.vel[mi], &mut bad);
         let angular_velocity = finite_or_zero(b.omega[mi], &mut bad);
         if bad {
@@ -418,6 +437,8 @@ fn block_results(run: &Run, warnings: &mut Vec<String>) -> Vec<BlockResult> {
             rotation,
             velocity,
             angular_velocity,
+            initial_displacement: built.start.as_ref().map(|st| st.displacement[mi]),
+            initial_rotation: built.start.as_ref().map(|st| st.rotation[mi]),
         });
     }
     blocks
@@ -465,6 +486,7 @@ fn settings(scene: &Scene, scene_hash: String) -> Settings {
         record_every: c.record_every,
         rotation: c.rotation,
         sliding_rule: SLIDING_RULE.to_string(),
+        initial: scene.initial().as_str().to_string(),
     }
 }
 
@@ -509,6 +531,7 @@ pub fn result_document(
         joints,
         diagnostics,
         fos: None,
+        initial: built.start.as_ref().map(|s| s.report.clone()),
         kinematics: None,
     }
 }

@@ -32,9 +32,12 @@ pub struct BlockState {
     pub ang_mom: Vec<[f64; 3]>,
     /// Angular velocity at the half step, world frame, rad/s.
     pub omega: Vec<[f64; 3]>,
-    /// Initial centroid (for displacements and the gravity work).
+    /// Centroid at the start of the run (for displacements and the gravity work): the
+    /// set-up position, or the equilibrium position of an equilibrium start.
     pub pos0: Vec<[f64; 3]>,
-    /// Initial orientation (for the rotation vector).
+    /// Orientation at set-up: the frame the contacts' normals and the lumped points' arms
+    /// are stored in (and the reference of result rotations unless the run started from an
+    /// equilibrium, `Built::start`).
     pub quat0: Vec<[f64; 4]>,
     /// Gather list of each free block: `gather[gather_start[i]..gather_start[i+1]]`, each
     /// entry `2·contact + side` (side 0: the block is contact's a, 1: b), in a fixed order.

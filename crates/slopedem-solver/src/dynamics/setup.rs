@@ -38,7 +38,8 @@ pub struct Built {
     pub joint_laws: Vec<JointLaw>,
     /// Elastic energy stored in the springs at the start, J (the divergence guard's starting
     /// budget): zero after set-up, since touching faces start unloaded and open gaps carry
-    /// nothing; a start with preloaded springs (the equilibrium start) sets it.
+    /// nothing; the equilibrium start ([`super::start`]) sets it to the energy of its
+    /// preloaded springs (gravity's work is then counted from the equilibrium state).
     pub initial_elastic_energy: f64,
     /// A length scale of the blocks (cube root of the mean free-block volume), m.
     pub length_scale: f64,
@@ -48,6 +49,8 @@ pub struct Built {
     pub generated: Option<GeneratedReport>,
     /// Scene index of each model index (the inverse of `model_index`).
     pub order: Vec<usize>,
+    /// The equilibrium start, when the run starts from one ([`super::start`]).
+    pub start: Option<super::start::Start>,
 }
 
 /// Builds the model of an assembled scene: mass properties, the block order (free blocks
@@ -159,6 +162,7 @@ pub fn build_model(
         warnings,
         order: order.order,
         generated: slope.map(|s| s.generated),
+        start: None,
     };
     if let Some(dt) = mass_damping_dt {
         built.set_time_step(scene.control.damping.mass, dt)?;

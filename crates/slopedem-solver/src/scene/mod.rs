@@ -274,6 +274,10 @@ pub struct Control {
     /// Wall-clock limit for this job, s (the service also has `--max-job-seconds`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_wall_seconds: Option<f64>,
+    /// The state the run starts from (contract 1.1 §1). Absent: [`Scene::initial`] resolves
+    /// it (`equilibrium` for slope scenes and `analysis: "fos"`, `at_rest` otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial: Option<Initial>,
 }
 
 fn default_max_steps() -> u64 {
@@ -362,6 +366,28 @@ pub enum Analysis {
     Dynamic,
     /// Factor of safety by strength reduction.
     Fos,
+}
+
+/// `control.initial` (contract 1.1 §1).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Initial {
+    /// Version 1: springs start unloaded and the body forces act at once.
+    AtRest,
+    /// The static elastic equilibrium of the free blocks under every static load, every LP
+    /// bonded and linear (kn·Ai, ks·Ai), solved as one sparse system
+    /// ([`crate::dynamics::equilibrium`]); the run starts there with zero velocities.
+    Equilibrium,
+}
+
+impl Initial {
+    /// The name in the scene and the result: `"at_rest"` or `"equilibrium"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Initial::AtRest => "at_rest",
+            Initial::Equilibrium => "equilibrium",
+        }
+    }
 }
 
 /// `control.fos`.
@@ -552,6 +578,18 @@ pub fn validate_scene(scene: &Scene) -> Result<(), SceneError> {
 }
 
 impl Scene {
+    /// The start this scene's run uses (contract 1.1 §1): `control.initial` when given, else
+    /// `equilibrium` for a slope scene (`slope`) or `analysis: "fos"`, `at_rest` otherwise.
+    pub fn initial(&self) -> Initial {
+        match self.control.initial {
+            Some(i) => i,
+            None if self.slope.is_some() || self.control.analysis == Analysis::Fos => {
+                Initial::Equilibrium
+            }
+            None => Initial::AtRest,
+        }
+    }
+
     /// The canonical JSON form (keys sorted, no whitespace) used for hashing.
     pub fn canonical_json(&self) -> String {
         // serde_json::Value keeps maps sorted (BTreeMap) without the preserve_order feature.

@@ -33,7 +33,7 @@ fn q_exp(th: [f64; 3]) -> [f64; 4] {
 
 /// Moves every block with unknowns by (u, θ) given per slot in `x`, zeroes its velocities,
 /// and adds the motion's shear increments to the LPs of every contact that moved.
-fn move_by(m: &mut Model, sys: &System, x: &[f64]) {
+pub(super) fn move_by(m: &mut Model, sys: &System, x: &[f64]) {
     let old_pos = m.blocks.pos.clone();
     let old_turn = m.blocks.turn.clone();
     let b = &mut m.blocks;
@@ -146,35 +146,19 @@ pub fn settle_equilibrium(
         .chain(rhs.chunks(6).map(|f| len3([f[0], f[1], f[2]])))
         .fold(0.0, f64::max);
     let norm_f = super::norm(&rhs);
-    let mut corrections = 0;
-    let mut imbalance = 0.0;
-    let mut previous = f64::INFINITY;
-    if w > 0.0 {
-        loop {
-            let r = sys.rhs(model, loads, &shift);
-            imbalance = r
-                .chunks(6)
-                .enumerate()
-                .map(|(s, f)| {
-                    let l = block_size(model, sys.block[s] as usize);
-                    (len3([f[0], f[1], f[2]]) / w).max(len3([f[3], f[4], f[5]]) / (w * l))
-                })
-                .fold(0.0, f64::max);
-            // Stop at the target, at the cap, or at the round-off floor of the kernel's gap
-            // (a difference of stored coordinates): a correction that did not halve it.
-            if imbalance <= opts.balance
-                || corrections >= opts.corrections
-                || imbalance > 0.5 * previous
-            {
-                break;
-            }
-            previous = imbalance;
-            let (dx, it) = prep.correction(model, &r, opts.tolerance * norm_f, opts)?;
-            iterations += it;
-            move_by(model, sys, &dx);
-            corrections += 1;
-        }
-    }
+    let (imbalance, corrections, it) = balance(
+        model,
+        loads,
+        &prep,
+        &shift,
+        opts,
+        w,
+        opts.tolerance * norm_f,
+        0.5,
+        |_| {},
+        |_| {},
+    )?;
+    iterations += it;
     let mut eq = Equilibrium {
         method: prep.method(),
         displacement: vec![[0.0; 3]; nf],
@@ -192,6 +176,7 @@ pub fn settle_equilibrium(
         estimated_factor_bytes: prep.estimated_factor_bytes,
         corrections,
         imbalance,
+        elastic_energy: sys.elastic_energy(model, &shift),
     };
     for &i in &sys.block {
         let i = i as usize;
@@ -203,9 +188,64 @@ pub fn settle_equilibrium(
     Ok(eq)
 }
 
+/// Largest out-of-balance force of a block with unknowns in the residual `r` (per slot),
+/// relative to `w`, and moment relative to `w`·L (L the block's size).
+pub(super) fn imbalance(model: &Model, sys: &System, r: &[f64], w: f64) -> f64 {
+    r.chunks(6)
+        .enumerate()
+        .map(|(s, f)| {
+            let l = block_size(model, sys.block[s] as usize);
+            (len3([f[0], f[1], f[2]]) / w).max(len3([f[3], f[4], f[5]]) / (w * l))
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Modified-Newton corrections with the factor or preconditioner of `prep` until the
+/// out-of-balance force of the kernel's force law ([`imbalance`], scale `w`) is below
+/// [`EquilibriumOptions::balance`], the cap is reached, or a correction no longer reduces
+/// it by the factor `stall` (the round-off floor of the kernel's gap, a difference of stored
+/// coordinates).
+/// `after_move` runs after every move (the return to the strength limit of an admissible
+/// state); `relieve` takes out of the residual what is not to be balanced (the accelerating
+/// force of a block that slides). Returns the final imbalance, the corrections made and the PCG iterations.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn balance(
+    model: &mut Model,
+    loads: &StaticLoads,
+    prep: &Prepared,
+    shift: &[f64],
+    opts: &EquilibriumOptions,
+    w: f64,
+    target: f64,
+    stall: f64,
+    after_move: impl Fn(&mut Model),
+    relieve: impl Fn(&mut [f64]),
+) -> Result<(f64, usize, usize), EquilibriumError> {
+    let sys = &prep.sys;
+    let (mut corrections, mut iterations) = (0, 0);
+    let mut previous = f64::INFINITY;
+    if !(w > 0.0) {
+        return Ok((0.0, 0, 0));
+    }
+    loop {
+        let mut r = sys.rhs(model, loads, shift);
+        relieve(&mut r);
+        let imb = imbalance(model, sys, &r, w);
+        if imb <= opts.balance || corrections >= opts.corrections || imb > stall * previous {
+            return Ok((imb, corrections, iterations));
+        }
+        previous = imb;
+        let (dx, it) = prep.correction(model, &r, target, opts)?;
+        iterations += it;
+        move_by(model, sys, &dx);
+        after_move(model);
+        corrections += 1;
+    }
+}
+
 /// Per-LP bonded gap: δ0 for LPs open at the given state beyond the contact's round-off
 /// floor (`Contacts::roundoff_gap`), 0 otherwise; empty when no LP is open.
-fn gap_shift(m: &Model, sys: &System) -> Vec<f64> {
+pub(super) fn gap_shift(m: &Model, sys: &System) -> Vec<f64> {
     let mut shift: Vec<f64> = Vec::new();
     for c in 0..m.n_contacts() {
         if !sys.active[c] {

@@ -110,7 +110,7 @@ impl Factor {
             }
             let sa = sys.slot(m.contacts.a[c] as usize);
             let sb = sys.slot(m.contacts.b[c] as usize);
-            let k = System::contact_blocks(m, c);
+            let k = System::contact_blocks(m, c, &sys.mode);
             let mut add = |pos: usize, blk: &[f64; 36], transpose: bool| {
                 let t = &mut bv[pos];
                 for r in 0..6 {

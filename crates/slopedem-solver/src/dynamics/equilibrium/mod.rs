@@ -31,6 +31,7 @@
 // negated comparisons are there to reject NaN along with the out-of-range values.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+mod admissible;
 mod apply;
 mod cholesky;
 mod pcg;
@@ -38,6 +39,7 @@ mod system;
 #[cfg(test)]
 mod tests;
 
+pub use admissible::{settle_admissible, Admissible, StrengthRule};
 pub use apply::{apply_equilibrium, net_forces, settle_equilibrium};
 
 use super::model::Model;
@@ -65,14 +67,24 @@ impl StaticLoads {
 
     /// The weight m·g of every free block of `model`.
     pub fn gravity(model: &Model) -> Self {
+        Self::of(model, &super::Gravity(model.gravity))
+    }
+
+    /// The loads of `term` (its [`super::BlockTerm::load`], the step loop's own force law) on
+    /// every free block of `model`: the static right-hand side of the terms that do not
+    /// depend on time or velocity.
+    pub fn of(model: &Model, term: &impl super::BlockTerm) -> Self {
         let n = model.blocks.n_free;
-        let g = model.gravity;
-        StaticLoads {
-            force: (0..n)
-                .map(|i| super::v3::scale(g, model.blocks.mass[i]))
-                .collect(),
-            moment: vec![[0.0; 3]; n],
+        let mut loads = Self::zero(n);
+        for i in 0..n {
+            term.load(
+                i,
+                model.blocks.mass[i],
+                &mut loads.force[i],
+                &mut loads.moment[i],
+            );
         }
+        loads
     }
 
     /// Adds a force on free block `block`, acting at the world point `point` (its centroid
@@ -212,6 +224,10 @@ pub struct Equilibrium {
     /// Largest out-of-balance force of a free block after [`settle_equilibrium`], relative to
     /// the largest block load (NaN-free; 0 from [`solve_equilibrium`]).
     pub imbalance: f64,
+    /// Elastic energy of the springs at the equilibrium, J: the kernel's account at the
+    /// settled state from [`settle_equilibrium`], ½·uᵀ·K·u (= ½·uᵀ·f) from
+    /// [`solve_equilibrium`].
+    pub elastic_energy: f64,
 }
 
 /// Why an equilibrium could not be found.
@@ -282,7 +298,15 @@ struct Prepared {
 
 impl Prepared {
     fn new(model: &Model, opts: &EquilibriumOptions) -> Result<Self, EquilibriumError> {
-        let sys = System::new(model);
+        Self::build(System::new(model), model, opts)
+    }
+
+    /// The solver for the unknowns of `sys` (with its LP modes) at `model`'s state.
+    fn build(
+        sys: System,
+        model: &Model,
+        opts: &EquilibriumOptions,
+    ) -> Result<Self, EquilibriumError> {
         let diag = sys.diagonal_blocks(model);
         let inv = pcg::BlockJacobi::new(&sys, &diag)?;
         let (method, est) = match opts.method {
@@ -417,6 +441,7 @@ pub fn solve_equilibrium(
         estimated_factor_bytes: prep.estimated_factor_bytes,
         corrections: 0,
         imbalance: 0.0,
+        elastic_energy: 0.5 * dot(&x, &rhs),
     };
     prep.sys.scatter(&x, &mut eq.displacement, &mut eq.rotation);
     eq.max_displacement = max_displacement(model, &eq.displacement, &eq.rotation);

@@ -16,6 +16,19 @@ pub(crate) const NONE: u32 = u32::MAX;
 /// Contacts per parallel task (fixed, so sums never depend on the thread count).
 const CHUNK: usize = 512;
 
+/// An LP bonded and linear: kn·Ai and ks·Ai (the contract's equilibrium).
+pub(crate) const BONDED: u8 = 0;
+/// An LP opened beyond its tensile strength: no spring, no force.
+pub(crate) const OPEN: u8 = 1;
+/// An LP at its Mohr–Coulomb limit: its normal spring, a shear force fixed at the limit
+/// (kept in the stored shear), and a shear tangent of [`SLIP_TANGENT`]·ks·Ai.
+pub(crate) const SLIP: u8 = 2;
+/// Shear tangent of a slipping LP, as a share of ks: a regularisation that keeps a block
+/// whose slipping LPs leave a rotation neutral (a symmetric pair about the one bonded LP)
+/// solvable; the converged state does not depend on it (the return to the limit caps the
+/// stored shear after every correction).
+pub(crate) const SLIP_TANGENT: f64 = 1e-3;
+
 /// The unknowns: 6 per supported free block, in model order.
 pub(crate) struct System {
     /// Slot of each free block's unknowns (`6·slot..6·slot+6`), or [`NONE`].
@@ -28,6 +41,18 @@ pub(crate) struct System {
     pub active: Vec<bool>,
     /// Contact chunk boundaries.
     chunks: Vec<usize>,
+    /// State of each LP ([`BONDED`], [`OPEN`], [`SLIP`]); empty: every LP bonded.
+    pub mode: Vec<u8>,
+}
+
+/// Normal and shear spring factors (1 or 0, [`SLIP_TANGENT`]) of LP `l` in `mode`.
+#[inline(always)]
+fn spring_factors(mode: &[u8], l: usize) -> Option<(f64, f64)> {
+    match mode.get(l).copied().unwrap_or(BONDED) {
+        BONDED => Some((1.0, 1.0)),
+        SLIP => Some((1.0, SLIP_TANGENT)),
+        _ => None,
+    }
 }
 
 /// The current frame of contact `c`: turn of a, turn of b, normal, b's arm offset turned.
@@ -113,6 +138,7 @@ impl System {
             unsupported,
             active,
             chunks: chunk_bounds(nc, CHUNK),
+            mode: Vec::new(),
         }
     }
 
@@ -133,7 +159,7 @@ impl System {
     /// The contact's three 6×6 stiffness blocks (row-major, unknowns [u; θ]): K_aa, K_ab,
     /// K_bb, summed over its LPs. `d = G_a·x_a + G_b·x_b` with G_a = [I, −[r_a]×],
     /// G_b = [−I, [r_b]×], so K_aa = Σ G_aᵀ·K_l·G_a and so on.
-    pub fn contact_blocks(m: &Model, c: usize) -> [[f64; 36]; 3] {
+    pub fn contact_blocks(m: &Model, c: usize, mode: &[u8]) -> [[f64; 36]; 3] {
         let (ta, tb, n, db) = frame(m, c);
         let (kn, ks) = (m.contacts.kn[c], m.contacts.ks[c]);
         let mut out = [[0.0; 36]; 3];
@@ -147,10 +173,10 @@ impl System {
         ];
         for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
             let area = m.lps.area[l];
-            if area <= 0.0 {
+            let Some((fkn, fks)) = spring_factors(mode, l).filter(|_| area > 0.0) else {
                 continue;
-            }
-            let (kna, ksa) = (kn * area, ks * area);
+            };
+            let (kna, ksa) = (kn * area * fkn, ks * area * fks);
             let dk = kna - ksa;
             let k = [
                 [ksa + dk * nn[0], dk * nn[1], dk * nn[2]],
@@ -196,7 +222,7 @@ impl System {
                 let mut d = [0.0; 36];
                 for &e in &b.gather[b.gather_start[i] as usize..b.gather_start[i + 1] as usize] {
                     let c = (e >> 1) as usize;
-                    let k = Self::contact_blocks(m, c);
+                    let k = Self::contact_blocks(m, c, &self.mode);
                     let kk = if e & 1 == 0 { &k[0] } else { &k[2] };
                     for (x, y) in d.iter_mut().zip(kk) {
                         *x += y;
@@ -253,9 +279,10 @@ impl System {
                 let (mut f, mut ma, mut mb) = ([0.0; 3], [0.0; 3], [0.0; 3]);
                 for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
                     let area = m.lps.area[l];
-                    if area <= 0.0 {
+                    let Some((fkn, fks)) = spring_factors(&self.mode, l).filter(|_| area > 0.0)
+                    else {
                         continue;
-                    }
+                    };
                     let (ra, rb) = if unturned {
                         let r = m.lps.arm(l);
                         (r, add(r, db))
@@ -263,7 +290,7 @@ impl System {
                         arms(m, l, &ta, &tb, db)
                     };
                     let d = add(du, sub(cross(wa, ra), cross(wb, rb)));
-                    let fl = spring(kn * area, ks * area, n, d);
+                    let fl = spring(kn * area * fkn, ks * area * fks, n, d);
                     f = add(f, fl);
                     ma = add(ma, cross(ra, fl));
                     mb = add(mb, cross(rb, fl));
@@ -313,7 +340,7 @@ impl System {
                 let (mut f, mut ma, mut mb) = ([0.0; 3], [0.0; 3], [0.0; 3]);
                 for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
                     let area = m.lps.area[l];
-                    if area <= 0.0 {
+                    if area <= 0.0 || self.mode.get(l) == Some(&OPEN) {
                         continue;
                     }
                     let (ra, rb) = arms(m, l, &ta, &tb, db);
@@ -329,6 +356,44 @@ impl System {
                 [f[0], f[1], f[2], ma[0], ma[1], ma[2], mb[0], mb[1], mb[2]]
             })
             .collect()
+    }
+
+    /// Elastic energy of the springs of the active contacts at `m`'s current state, J:
+    /// Σ ½·kn·Ai·(δ − shift)² + ½·|s_t|²/(ks·Ai) over their LPs (the kernel's account,
+    /// tension allowed), `shift` as in [`System::contact_forces`].
+    pub fn elastic_energy(&self, m: &Model, shift: &[f64]) -> f64 {
+        let per: Vec<f64> = (0..m.n_contacts())
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|c| {
+                if !self.active[c] {
+                    return 0.0;
+                }
+                let (ia, ib) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
+                let (ta, tb, n, db) = frame(m, c);
+                let dx0 = sub(m.blocks.pos[ia], m.blocks.pos[ib]);
+                let (kn, ks) = (m.contacts.kn[c], m.contacts.ks[c]);
+                let mut e = 0.0;
+                for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
+                    let area = m.lps.area[l];
+                    if area <= 0.0 || self.mode.get(l) == Some(&OPEN) {
+                        continue;
+                    }
+                    let (ra, rb) = arms(m, l, &ta, &tb, db);
+                    let delta =
+                        dot(n, add(dx0, sub(ra, rb))) - shift.get(l).copied().unwrap_or(0.0);
+                    let s = [m.lps.shear[0][l], m.lps.shear[1][l], m.lps.shear[2][l]];
+                    let st = sub(s, scale(n, dot(n, s)));
+                    e += 0.5 * kn * area * delta * delta;
+                    if ks > 0.0 {
+                        e += 0.5 * dot(st, st) / (ks * area);
+                    }
+                }
+                e
+            })
+            .collect();
+        // Summed in contact order, so the total does not depend on the thread count.
+        per.iter().sum()
     }
 
     /// Net force and moment on free block `i` (model index): `loads` plus the contact forces
