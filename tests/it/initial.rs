@@ -219,3 +219,70 @@ fn slope_form_block_with_fs_1_43_stands_still_from_the_default_start() {
     );
     assert!(r.blocks.iter().all(|b| !b.sliding), "none flagged");
 }
+
+/// examples/stack-of-five.json with `analysis: "fos"` and the joints' stiffness set to `kn`
+/// (ks = kn/2).
+fn stack_fos(kn: f64) -> Value {
+    let mut v: Value =
+        serde_json::from_str(include_str!("../../examples/stack-of-five.json")).expect("json");
+    for j in v["joints"].as_object_mut().unwrap().values_mut() {
+        j["kn"] = json!(kn);
+        j["ks"] = json!(kn / 2.0);
+    }
+    v["control"]["analysis"] = json!("fos");
+    v
+}
+
+#[test]
+fn a_flat_stack_on_soft_joints_cannot_fail_by_strength_reduction() {
+    // Issue 12 item 1: kn 1e7 settles 3.8 cm elastically, beyond failure_displacement; from
+    // the equilibrium start (the fos default) that settlement is not counted as motion.
+    for kn in [1e7, 1e10] {
+        let r = run_value(&stack_fos(kn), None);
+        assert_eq!(r.diagnostics.settings.initial, "equilibrium", "fos default");
+        let f = r.fos.as_ref().expect("fos");
+        println!("kn {kn:e}: factor {} bracket {:?}", f.factor, f.bracket);
+        let max = 5.0; // FosSpec's default maximum
+        assert_eq!(f.bracket, [max, max], "stable at every trial factor");
+        assert!(
+            r.diagnostics
+                .warnings
+                .iter()
+                .any(|w| w.contains("stable even at the highest")),
+            "{:?}",
+            r.diagnostics.warnings
+        );
+        assert!(f.trials.iter().all(|t| t.verdict == "stable"));
+    }
+}
+
+/// examples/wedge-slope.json (joints 40/130 and 60/220, φ 36°) at joint stiffness `kn`.
+fn wedge_fos(kn: f64) -> Value {
+    let mut v: Value =
+        serde_json::from_str(include_str!("../../examples/wedge-slope.json")).expect("json");
+    for name in ["j1", "j2"] {
+        v["joints"][name]["kn"] = json!(kn);
+        v["joints"][name]["ks"] = json!(kn / 2.0);
+    }
+    v
+}
+
+#[test]
+fn the_wedge_factor_matches_hoek_bray_on_stiff_joints() {
+    // Issue 12 item 2: at kn 1e11 every trial used to be "failed" (the settle criterion met
+    // the round-off floor). The Hoek–Bray factor is the kinematic check's, computed from the
+    // same planes by limit equilibrium.
+    for kn in [1e9, 1e11, 1e13] {
+        let r = run_value(&wedge_fos(kn), None);
+        let f = r.fos.as_ref().expect("fos").factor;
+        let le = r
+            .kinematics
+            .as_ref()
+            .and_then(|k| k.summary.as_ref())
+            .and_then(|s| s.min_factor.as_ref())
+            .expect("a removable wedge")
+            .factor;
+        println!("kn {kn:e}: strength reduction {f:.4}, Hoek-Bray {le:.4}");
+        assert!((f - le).abs() / le < 0.01, "within 1%: {f} vs {le}");
+    }
+}

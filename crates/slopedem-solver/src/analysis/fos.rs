@@ -18,7 +18,7 @@
 //! instead. The dynamic analysis keeps the contract's rule.
 
 use super::dynamic::{drive, prepare, result_document, Prepared, Run};
-use super::stop::{displacement, TrialStop};
+use super::stop::{displacement, RestScale, TrialStop};
 use super::{Control, Observer, Progress, RunError, RunOptions};
 use crate::dynamics::{Built, Simulation, StrengthLoss};
 use crate::result::{EnergyRecord, FosReport, FosTrial, Outcome, ResultDoc};
@@ -86,6 +86,15 @@ pub(super) fn run_fos(
     } = prepare(scene)?;
     built.plan.strength_loss = StrengthLoss::Never;
     warnings.extend(setup_warnings);
+    if let Some(st) = &built.start {
+        let d = st.report.max_displacement;
+        if d > spec.failure_displacement {
+            warnings.push(format!(
+                "fos: the elastic displacement of the equilibrium start, {d:.3e} m, exceeds fos.failure_displacement {} m: joints this soft settle further than the failure threshold, so the factor cannot be trusted; raise failure_displacement above the elastic displacement",
+                spec.failure_displacement
+            ));
+        }
+    }
     let sim = Simulation::new(built, dt);
     let trials = equilibrium(sim, &scene, &spec, options, observer, t0, &mut warnings)?;
     let mut search = search(&trials, &scene, &spec, options, observer, &mut warnings)?;
@@ -141,6 +150,8 @@ struct Trials {
     tension0: Vec<f64>,
     /// Free-block positions at equilibrium (model order), m.
     reference: Vec<[f64; 3]>,
+    /// The energy scales of rest.
+    scale: RestScale,
 }
 
 /// Stage 1, equilibrium at full strength, judged like a trial at F = 1 (the kinetic energy of every
@@ -158,7 +169,8 @@ fn equilibrium(
     let dt = sim.dt();
     let b = &sim.model().blocks;
     let start: Vec<[f64; 3]> = b.pos[..b.n_free].to_vec();
-    let mut rule = TrialStop::new(spec.failure_displacement, start, &scene.control.stop);
+    let scale = RestScale::of(sim.built());
+    let mut rule = TrialStop::new(spec.failure_displacement, start, &scene.control.stop, scale);
     let eq = drive(scene, sim, &mut rule, 0, options, observer, t0)?;
     if eq.end.outcome != Outcome::Stable {
         warnings.push(format!(
@@ -175,6 +187,7 @@ fn equilibrium(
         cohesion0: base.model.lps.cohesion.clone(),
         tension0: base.model.lps.tension.clone(),
         reference: base.model.blocks.pos[..n_free].to_vec(),
+        scale,
         dt,
         base,
     })
@@ -202,7 +215,12 @@ impl Trials {
             *x = x0 / factor;
         }
         let reference = self.reference.clone();
-        let mut rule = TrialStop::new(spec.failure_displacement, reference, &scene.control.stop);
+        let mut rule = TrialStop::new(
+            spec.failure_displacement,
+            reference,
+            &scene.control.stop,
+            self.scale,
+        );
         let mut recorded = Recorded::default();
         let sim = Simulation::new(b, self.dt);
         let run = drive(scene, sim, &mut rule, index, options, &mut recorded, t)?;

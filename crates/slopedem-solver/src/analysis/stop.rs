@@ -14,6 +14,40 @@ use crate::scene::{Stop, StopMode};
 /// a strength-reduction trial and still count as at rest.
 pub const HOLD_CREEP: f64 = 1e-3;
 
+/// The energy scales of "at rest" for a strength-reduction trial, J: relative to the scene's
+/// own elastic energy, and above the round-off floor of its springs, never a fixed number of
+/// joules (issue 12).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RestScale {
+    /// Elastic energy of the springs at the start (the equilibrium's; 0 for a start at rest,
+    /// where the peak kinetic energy of the settling transient is the scale instead), J.
+    pub elastic: f64,
+    /// The energy of round-off-sized gaps, Σ ½·kn·Ai·g², g the contact's round-off floor
+    /// (`Contacts::roundoff_gap`): the kinetic energy of the jitter that rounding leaves in a
+    /// stiff assembly at rest, J.
+    pub roundoff: f64,
+}
+
+impl RestScale {
+    /// The scales of a built model.
+    pub fn of(built: &crate::dynamics::Built) -> Self {
+        let m = &built.model;
+        let mut roundoff = 0.0;
+        for c in 0..m.n_contacts() {
+            let g = m.contacts.roundoff_gap[c];
+            let a: f64 = m.lps.area
+                [m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize]
+                .iter()
+                .sum();
+            roundoff += 0.5 * m.contacts.kn[c] * a * g * g;
+        }
+        RestScale {
+            elastic: built.initial_elastic_energy.max(0.0),
+            roundoff,
+        }
+    }
+}
+
 /// The state a run ends in, before it becomes a result document.
 #[derive(Debug, Clone)]
 pub struct RunEnd {
@@ -150,7 +184,7 @@ impl StopRule for SceneStop {
 }
 
 /// The stop rule of a strength-reduction trial: stable when the kinetic energy falls below
-/// the stop tolerance × its peak with no block moved more than `failure_displacement` from
+/// [`TrialStop::rest_energy`] with no block moved more than `failure_displacement` from
 /// `reference` (blocks flagged at their strength limit must also stay put, moving less than
 /// [`HOLD_CREEP`] × the threshold over a window as long as the trial so far); failed as soon
 /// as a block moved beyond the threshold, or when it does not settle within the budget.
@@ -164,6 +198,8 @@ pub struct TrialStop {
     pub tolerance: f64,
     /// `control.stop.min_steps`: no verdict "stable" before this step.
     pub min_steps: u64,
+    /// The energy scales of rest.
+    pub scale: RestScale,
     /// The step where the blocks came to rest while flagged, and where they stood.
     hold: Option<(u64, Vec<[f64; 3]>)>,
     /// Largest displacement from `reference` at the last record, m.
@@ -172,12 +208,18 @@ pub struct TrialStop {
 
 impl TrialStop {
     /// The rule for a trial starting from the free-block positions `reference`.
-    pub fn new(failure_displacement: f64, reference: Vec<[f64; 3]>, stop: &Stop) -> Self {
+    pub fn new(
+        failure_displacement: f64,
+        reference: Vec<[f64; 3]>,
+        stop: &Stop,
+        scale: RestScale,
+    ) -> Self {
         TrialStop {
             failure_displacement,
             reference,
             tolerance: stop.tolerance,
             min_steps: stop.min_steps,
+            scale,
             hold: None,
             max_displacement: 0.0,
         }
@@ -231,20 +273,33 @@ impl TrialStop {
     }
 }
 
+impl TrialStop {
+    /// The kinetic energy below which the blocks count as at rest, J: `tolerance` × the larger
+    /// of the peak kinetic energy and the elastic energy at the start, plus the round-off
+    /// floor ([`RestScale`]). Relative to the scene's own energies, so the verdict does not
+    /// depend on kn or on the block size.
+    pub fn rest_energy(&self, peak: f64) -> f64 {
+        self.tolerance * peak.max(self.scale.elastic) + self.scale.roundoff
+    }
+}
+
 impl StopRule for TrialStop {
     fn at_record(
         &mut self,
         sim: &Simulation,
         r: &EnergyRecord,
         peak: f64,
-        _last: bool,
+        last: bool,
     ) -> Option<RunEnd> {
         let m = sim.model();
         self.max_displacement = max_displacement(m, &self.reference);
         if self.max_displacement > self.failure_displacement {
             return Some(self.moved(r));
         }
-        if !(r.step >= self.min_steps && r.kinetic <= self.tolerance * peak) {
+        // `min_steps` guards against an early verdict; at the end of the budget a trial at
+        // rest is stable however short the budget was (a soft scene's few long steps).
+        let old_enough = r.step >= self.min_steps || last;
+        if !(old_enough && r.kinetic <= self.rest_energy(peak)) {
             self.hold = None;
             return None;
         }
@@ -252,7 +307,7 @@ impl StopRule for TrialStop {
         Some(RunEnd {
             outcome: Outcome::Stable,
             stop_reason: format!(
-                "stable: Ek fell below {:e} x peak {how}, largest displacement {:.3e} m, at step {}",
+                "stable: Ek fell below {:e} x max(peak Ek, elastic energy) + round-off floor {how}, largest displacement {:.3e} m, at step {}",
                 self.tolerance, self.max_displacement, r.step
             ),
             steps: r.step,

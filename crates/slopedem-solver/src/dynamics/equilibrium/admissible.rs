@@ -169,6 +169,7 @@ fn search(
         let target = opts.tolerance * w.max(f64::MIN_POSITIVE);
         let modes = mode.to_vec();
         let relief = Relief::new(model, &prep.sys, mode);
+        let exact = relief.contacts(model);
         // The return to the limit makes the corrections converge linearly, not quadratically.
         let slow = EquilibriumOptions {
             corrections: ADMISSIBLE_CORRECTIONS,
@@ -183,7 +184,7 @@ fn search(
             w,
             target,
             0.99,
-            |m| return_to_limit(m, &modes, shift),
+            |m| return_to_limit(m, &modes, shift, &exact),
             |r| relief.apply(r),
         )
         .map_err(|e| e.to_string())?;
@@ -294,9 +295,10 @@ fn classify(m: &mut Model, mode: &mut [u8], shift: &[f64], rule: StrengthRule) -
     changed
 }
 
-/// After a move: open LPs carry nothing, slipping LPs exactly their limit along their shear
-/// (friction fully mobilised: a slipping LP whose normal force grew carries more).
-fn return_to_limit(m: &mut Model, mode: &[u8], shift: &[f64]) {
+/// After a move: open LPs carry nothing, slipping LPs at most their limit along their shear;
+/// exactly their limit on the contacts of a sliding block (`exact`: friction fully
+/// mobilised, a slipping LP whose normal force grew carries more).
+fn return_to_limit(m: &mut Model, mode: &[u8], shift: &[f64], exact: &[bool]) {
     for c in 0..m.n_contacts() {
         for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
             match mode[l] {
@@ -304,7 +306,7 @@ fn return_to_limit(m: &mut Model, mode: &[u8], shift: &[f64]) {
                 SLIP => {
                     let f = lp_force(m, c, l, shift);
                     let mag = len3(f.shear);
-                    if mag > 0.0 {
+                    if mag > 0.0 && (exact[c] || mag > f.limit) {
                         set_shear(m, l, scale(f.shear, f.limit / mag));
                     }
                 }
@@ -383,6 +385,20 @@ impl Relief {
                 r[6 * s + k] -= a[k];
             }
         }
+    }
+
+    /// Whether each contact touches a sliding block.
+    fn contacts(&self, m: &Model) -> Vec<bool> {
+        let mut sliding = vec![false; m.blocks.n_free];
+        for &i in &self.ids {
+            sliding[i] = true;
+        }
+        (0..m.n_contacts())
+            .map(|c| {
+                let (a, b) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
+                sliding.get(a).copied().unwrap_or(false) || sliding.get(b).copied().unwrap_or(false)
+            })
+            .collect()
     }
 
     fn blocks(&self) -> Vec<usize> {
