@@ -673,6 +673,38 @@ components:
         rotation: { $ref: "#/components/schemas/Vec3", description: "Rotation vector (axis × angle), rad." }
         velocity: { $ref: "#/components/schemas/Vec3", description: m/s. }
         angular_velocity: { $ref: "#/components/schemas/Vec3", description: "rad/s, world frame." }
+        initial_displacement:
+          $ref: "#/components/schemas/Vec3"
+          description: "Equilibrium start only: the centroid's displacement from the given geometry to the start, m (`displacement` is measured from the start)."
+        initial_rotation:
+          $ref: "#/components/schemas/Vec3"
+          description: "Equilibrium start only: rotation vector from the given orientation to the start, rad."
+
+    InitialReport:
+      description: |
+        How the equilibrium start was found (contract 1.1 §1, `control.initial: "equilibrium"`):
+        the linear static equilibrium (every LP bonded, kn·Ai and ks·Ai), then LPs beyond their
+        strength opened or put at their Mohr–Coulomb limit until every LP is within it.
+      type: object
+      additionalProperties: false
+      required: [method, residual, seconds, max_displacement, unknowns, iterations, corrections, imbalance, elastic_energy, unsupported]
+      properties:
+        method: { type: string, enum: [cholesky, pcg, none], description: "The linear solver; none when no system was solved (see error)." }
+        residual: { type: number, minimum: 0, description: "‖K·u − f‖/‖f‖ of the linear system." }
+        seconds: { type: number, minimum: 0 }
+        max_displacement: { type: number, minimum: 0, description: "Largest |u| + |θ|·L from the given geometry, m." }
+        unknowns: { type: integer, minimum: 0 }
+        iterations: { type: integer, minimum: 0, description: PCG iterations (0 for Cholesky). }
+        corrections: { type: integer, minimum: 0 }
+        imbalance: { type: number, minimum: 0, description: Largest out-of-balance force at the start / the largest block load. }
+        elastic_energy: { type: number, minimum: 0, description: "J." }
+        unsupported: { type: array, items: { type: string }, description: Free blocks with no chain of contacts to a fixed block (they start as given). }
+        admissible: { type: boolean, description: Every LP within its strength at the start. }
+        open_lps: { type: integer, minimum: 0 }
+        slipping_lps: { type: integer, minimum: 0 }
+        rounds: { type: integer, minimum: 0 }
+        sliding_blocks: { type: array, items: { type: string }, description: "Blocks the joints cannot hold: they start balanced but for their acceleration." }
+        error: { type: string, description: "Why no equilibrium was found (singular or ill-conditioned system); the run starts at rest." }
 
     BlockList:
       type: object
@@ -779,6 +811,7 @@ components:
             left_out: { type: array, items: { type: string } }
             warnings: { type: array, items: { type: string } }
         fos: { $ref: "#/components/schemas/FosReport" }
+        initial: { $ref: "#/components/schemas/InitialReport" }
         kinematics: { $ref: "#/components/schemas/Kinematics" }
 
     Kinematics:
@@ -1037,6 +1070,13 @@ components:
               type: [number, "null"]
               exclusiveMinimum: 0
               description: Wall-time limit for this job, s; the smaller of this and `--max-job-seconds` applies.
+            initial:
+              type: [string, "null"]
+              enum: [at_rest, equilibrium, null]
+              description: |
+                The start (contract 1.1 §1): at_rest (version 1: springs unloaded, gravity on at
+                once) or equilibrium (the static equilibrium within the joints' strength).
+                Default: equilibrium for slope scenes and analysis fos, at_rest otherwise.
 
     Joint:
       type: object
