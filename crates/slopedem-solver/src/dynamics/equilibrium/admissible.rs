@@ -36,6 +36,8 @@ use std::time::Instant;
 const ADMISSIBLE_BALANCE: f64 = 1e-7;
 /// Corrections per round of the admissible search at most.
 const ADMISSIBLE_CORRECTIONS: usize = 200;
+/// PCG iterations the search may spend, in multiples of the linear solve's (plus 50).
+const PCG_BUDGET: usize = 4;
 /// Rounds of mode changes before the search gives up.
 const MAX_ROUNDS: usize = 50;
 
@@ -67,6 +69,10 @@ pub struct Admissible {
     pub sliding: Vec<usize>,
     /// Why no admissible state was found.
     pub reason: Option<String>,
+    /// Free blocks (model indices) whose springs within the strength no longer hold all six
+    /// rigid motions (every LP open, or those left in a line): no admissible state, they
+    /// keep the linear equilibrium's and move from step 1 (also listed in `sliding`).
+    pub loose: Vec<usize>,
 }
 
 /// [`super::settle_equilibrium`], then the admissible search of the module docs under
@@ -99,6 +105,7 @@ pub fn settle_admissible(
         rounds: 0,
         reason: None,
         sliding: Vec::new(),
+        loose: Vec::new(),
     };
     let mut mode = vec![BONDED; model.lps.len()];
     let outcome = search(
@@ -116,11 +123,15 @@ pub fn settle_admissible(
         eq.seconds = t0.elapsed().as_secs_f64();
         return Ok((eq, adm));
     }
+    adm.sliding.extend(adm.loose.iter().copied());
+    adm.sliding.sort_unstable();
+    adm.sliding.dedup();
     adm.open = mode.iter().filter(|&&m| m == OPEN).count();
     adm.slipping = mode.iter().filter(|&&m| m == SLIP).count();
     let mut sys = System::new(model);
     sys.mode = mode;
     eq.elastic_energy = sys.elastic_energy(model, &shift);
+    sys = System::new(model);
     for &i in &sys.block {
         let i = i as usize;
         eq.displacement[i] = sub(model.blocks.pos[i], given.0[i]);
@@ -144,13 +155,17 @@ fn search(
     adm: &mut Admissible,
     eq: &mut Equilibrium,
 ) -> Result<(), String> {
+    let mut relief = Relief::none();
+    // The search's PCG iterations are bounded by a multiple of the linear solve's, so it
+    // costs at most about that many linear solves (deterministically: a count, not a clock).
+    let mut budget = PCG_BUDGET * (eq.iterations + 50);
     for round in 0..MAX_ROUNDS {
         let changed = classify(model, mode, shift, rule);
         if changed == 0 {
             let mut sys = System::new(model);
             sys.mode = mode.to_vec();
+            sys.drop_blocks(model, &adm.loose);
             let mut r = sys.rhs(model, loads, shift);
-            let relief = Relief::new(model, &sys, mode);
             relief.apply(&mut r);
             adm.sliding = relief.blocks();
             eq.imbalance = if w > 0.0 {
@@ -163,34 +178,51 @@ fn search(
         adm.rounds = round + 1;
         let mut sys = System::new(model);
         sys.mode = mode.to_vec();
+        // Blocks whose remaining springs no longer hold all six motions (every LP open, or
+        // those left in a line) have no state within the strength: they keep the linear
+        // equilibrium's and move from step 1.
+        let mut loose = ungrounded(model, &sys, mode);
+        sys.drop_blocks(model, &loose);
+        loose.extend(
+            sys.diagonal_blocks(model)
+                .iter()
+                .enumerate()
+                .filter(|(_, d)| super::pcg::invert_spd6(d).is_none())
+                .map(|(s, _)| sys.block[s] as usize),
+        );
+        if !loose.is_empty() {
+            sys.drop_blocks(model, &loose);
+            for i in loose {
+                if !adm.loose.contains(&i) {
+                    adm.loose.push(i);
+                }
+            }
+        }
         let prep = Prepared::build(sys, model, opts).map_err(|e| {
             format!("with the LPs that exceed their strength opened or slipping, {e}")
         })?;
-        let target = opts.tolerance * w.max(f64::MIN_POSITIVE);
-        let modes = mode.to_vec();
-        let relief = Relief::new(model, &prep.sys, mode);
-        let exact = relief.contacts(model);
-        // The return to the limit makes the corrections converge linearly, not quadratically.
-        let slow = EquilibriumOptions {
-            corrections: ADMISSIBLE_CORRECTIONS,
-            ..*opts
-        };
-        let (imb, corrections, it) = balance(
-            model,
-            loads,
-            &prep,
-            shift,
-            &slow,
-            w,
-            target,
-            0.99,
-            |m| return_to_limit(m, &modes, shift, &exact),
-            |r| relief.apply(r),
-        )
-        .map_err(|e| e.to_string())?;
-        adm.sliding = relief.blocks();
-        eq.corrections += corrections;
-        eq.iterations += it;
+        // Within the strength first; only blocks that cannot be balanced so, with every LP
+        // open or slipping, are relieved of their accelerating force.
+        relief = Relief::none();
+        let mut imb = settle_round(
+            model, loads, opts, shift, w, mode, &prep, &relief, eq, &mut budget,
+        )?;
+        if !(imb <= ADMISSIBLE_BALANCE) {
+            relief = Relief::new(model, &prep.sys, mode);
+            if !relief.free.is_empty() {
+                imb = settle_round(
+                    model, loads, opts, shift, w, mode, &prep, &relief, eq, &mut budget,
+                )?;
+            }
+        }
+        if std::env::var_os("SLOPEDEM_DEBUG_ADMISSIBLE").is_some() {
+            eprintln!(
+                "admissible round {round}: changed {changed}, imbalance {imb:e}, open {}, slip {}, sliding {}",
+                mode.iter().filter(|&&m| m == OPEN).count(),
+                mode.iter().filter(|&&m| m == SLIP).count(),
+                relief.free.len()
+            );
+        }
         if !(imb <= ADMISSIBLE_BALANCE) {
             return Err(format!(
                 "the joints' strength cannot carry the static loads: an out-of-balance force of {imb:.2e} x the largest block load remains with {} LP(s) open and {} slipping",
@@ -202,6 +234,97 @@ fn search(
     Err(format!(
         "the LPs' open and slipping states did not settle in {MAX_ROUNDS} rounds"
     ))
+}
+
+/// One balance of a round: corrections with the round's factor, slipping LPs returned to
+/// their limit after every move (exactly to it on a relieved block's contacts), `relief`'s
+/// accelerating forces left out. The final imbalance.
+#[allow(clippy::too_many_arguments)]
+fn settle_round(
+    model: &mut Model,
+    loads: &StaticLoads,
+    opts: &EquilibriumOptions,
+    shift: &[f64],
+    w: f64,
+    mode: &[u8],
+    prep: &Prepared,
+    relief: &Relief,
+    eq: &mut Equilibrium,
+    budget: &mut usize,
+) -> Result<f64, String> {
+    if *budget == 0 {
+        return Err("the search's PCG iteration budget is spent".into());
+    }
+    let target = opts.tolerance * w.max(f64::MIN_POSITIVE);
+    let exact = relief.contacts(model);
+    // The return to the limit makes the corrections converge linearly (the initial-stiffness
+    // method), not quadratically.
+    let slow = EquilibriumOptions {
+        corrections: ADMISSIBLE_CORRECTIONS,
+        max_iterations: *budget,
+        ..*opts
+    };
+    let (imb, corrections, it) = balance(
+        model,
+        loads,
+        prep,
+        shift,
+        &slow,
+        w,
+        target,
+        0.99,
+        |m| return_to_limit(m, mode, shift, &exact),
+        |r| relief.apply(r),
+    )
+    .map_err(|e| e.to_string())?;
+    eq.corrections += corrections;
+    eq.iterations += it;
+    *budget = budget.saturating_sub(it);
+    Ok(imb)
+}
+
+/// Free blocks with unknowns in `sys` that no chain of contacts with a closed LP ties to a
+/// fixed block (model indices).
+fn ungrounded(m: &Model, sys: &System, mode: &[u8]) -> Vec<usize> {
+    let nf = m.blocks.n_free;
+    let mut parent: Vec<u32> = (0..nf as u32).collect();
+    fn find(p: &mut [u32], mut x: u32) -> u32 {
+        while p[x as usize] != x {
+            let g = p[p[x as usize] as usize];
+            p[x as usize] = g;
+            x = g;
+        }
+        x
+    }
+    let closed = |c: usize| {
+        (m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize)
+            .any(|l| m.lps.area[l] > 0.0 && mode[l] != OPEN)
+    };
+    let mut grounded = vec![false; nf];
+    let mut ground_links = Vec::new();
+    for c in 0..m.n_contacts() {
+        if !closed(c) {
+            continue;
+        }
+        let (a, b) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
+        if a < nf && b < nf {
+            let (ra, rb) = (find(&mut parent, a as u32), find(&mut parent, b as u32));
+            if ra != rb {
+                parent[ra.max(rb) as usize] = ra.min(rb);
+            }
+        } else if a < nf || b < nf {
+            ground_links.push(a.min(b));
+        }
+    }
+    for i in ground_links {
+        let r = find(&mut parent, i as u32) as usize;
+        grounded[r] = true;
+    }
+    sys.block
+        .iter()
+        .map(|&i| i as usize)
+        .filter(|&i| !grounded[find(&mut parent, i as u32) as usize])
+        .collect()
 }
 
 /// Normal force, shear force (projected on the contact plane) and its Mohr–Coulomb limit of
@@ -327,6 +450,13 @@ struct Relief {
 }
 
 impl Relief {
+    fn none() -> Self {
+        Relief {
+            free: Vec::new(),
+            ids: Vec::new(),
+        }
+    }
+
     fn new(m: &Model, sys: &System, mode: &[u8]) -> Self {
         use nalgebra::{Matrix3, Vector3};
         let b = &m.blocks;

@@ -146,6 +146,11 @@ pub(crate) fn solve(
         if rn <= target {
             return Ok((x, it));
         }
+        // A residual a million times the load's: round-off has taken over a nearly singular
+        // system (CG on an SPD one never gets there).
+        if !(rn <= 1e6 * nf) {
+            return Err(EquilibriumError::IllConditioned { residual: rn / nf });
+        }
         pre.apply(&r, &mut z);
         let rz_new = dot(&r, &z);
         let beta = rz_new / rz;

@@ -20,14 +20,14 @@ const CHUNK: usize = 512;
 pub(crate) const BONDED: u8 = 0;
 /// An LP opened beyond its tensile strength: no spring, no force.
 pub(crate) const OPEN: u8 = 1;
-/// An LP at its Mohr–Coulomb limit: its normal spring, a shear force fixed at the limit
-/// (kept in the stored shear), and a shear tangent of [`SLIP_TANGENT`]·ks·Ai.
+/// An LP that has reached its Mohr–Coulomb limit: its springs, and its stored shear returned
+/// to the limit after every move (elastic below it).
 pub(crate) const SLIP: u8 = 2;
-/// Shear tangent of a slipping LP, as a share of ks: a regularisation that keeps a block
-/// whose slipping LPs leave a rotation neutral (a symmetric pair about the one bonded LP)
-/// solvable; the converged state does not depend on it (the return to the limit caps the
-/// stored shear after every correction).
-pub(crate) const SLIP_TANGENT: f64 = 1e-3;
+/// Shear tangent of a slipping LP in the corrections' matrix, as a share of ks: the full
+/// elastic one (the initial-stiffness method of plasticity: linear but sure convergence, and
+/// a matrix as well conditioned as the linear system's; the converged state does not depend
+/// on it).
+pub(crate) const SLIP_TANGENT: f64 = 1.0;
 
 /// The unknowns: 6 per supported free block, in model order.
 pub(crate) struct System {
@@ -139,6 +139,26 @@ impl System {
             active,
             chunks: chunk_bounds(nc, CHUNK),
             mode: Vec::new(),
+        }
+    }
+
+    /// Takes the unknowns away from the free blocks `drop` (model indices): they stay where
+    /// they are and act on their neighbours as given.
+    pub fn drop_blocks(&mut self, m: &Model, drop: &[usize]) {
+        for &i in drop {
+            self.dof[i] = NONE;
+        }
+        self.block.clear();
+        for i in 0..self.dof.len() {
+            if self.dof[i] != NONE {
+                self.dof[i] = self.block.len() as u32;
+                self.block.push(i as u32);
+            }
+        }
+        let nf = m.blocks.n_free;
+        for c in 0..m.n_contacts() {
+            let (a, b) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
+            self.active[c] = (a < nf && self.dof[a] != NONE) || (b < nf && self.dof[b] != NONE);
         }
     }
 
