@@ -16,6 +16,7 @@
 
 pub mod analysis;
 pub mod assembly;
+pub mod budget;
 pub mod contact;
 pub mod dynamics;
 pub mod finite;

@@ -109,6 +109,9 @@ pub(super) fn validate(scene: &Scene) -> R {
                     ));
                 }
             }
+            // The slope form's static checks (domain, profile, orientations, spacings) run here,
+            // at submit, not only when the worker cuts the slope (issue 19, item 10).
+            crate::slope::check_slope(scene, slope)?;
         }
     }
     validate_contacts(scene, &scene.contacts)?;
@@ -186,6 +189,7 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
         return Err(err("blocks", "at least one block is needed"));
     }
     let mut ids = HashSet::new();
+    let mut centroids = Vec::with_capacity(blocks.len());
     for (i, b) in blocks.iter().enumerate() {
         let path = format!("blocks[{i}]");
         if b.id.is_empty() {
@@ -204,7 +208,8 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
             ));
         }
         let solid = block_polyhedron(&path, b)?;
-        massive_enough(&path, &solid, scene.materials[&b.material].density)?;
+        let props = massive_enough(&path, &solid, scene.materials[&b.material].density)?;
+        centroids.push((props.centroid, props.volume.cbrt()));
         for (name, v) in [
             ("velocity", &b.velocity),
             ("angular_velocity", &b.angular_velocity),
@@ -221,12 +226,86 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
     if blocks.iter().all(|b| b.fixed) {
         return Err(err("blocks", "every block is fixed: nothing would move"));
     }
+    reject_coincident(blocks, &centroids)
+}
+
+/// Rejects two blocks whose centroids (nearly) coincide with one inside the other: coincident or
+/// heavily overlapping blocks, which make the set-up's contact search quadratic (issue 19,
+/// item 4). A hash grid of the centroids, so it costs O(n), with a few candidates per block; it
+/// never rejects blocks that do not overlap (the centroid of one lies inside the other), but it
+/// does not find every overlap: only those whose centroids are within 1% of the smaller
+/// block's size.
+fn reject_coincident(blocks: &[BlockSpec], centroids: &[(Vec3, f64)]) -> R {
+    use std::collections::HashMap;
+    const SHARE: f64 = 0.01;
+    const CANDIDATES: usize = 8;
+    let smallest = centroids.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
+    let h = SHARE * smallest;
+    if !(h.is_normal() && h > 0.0) {
+        return Ok(());
+    }
+    let cell = |p: &Vec3| -> Option<[i64; 3]> {
+        let q = [p.x / h, p.y / h, p.z / h];
+        q.iter().all(|x| x.abs() < 1e15).then(|| {
+            [
+                q[0].floor() as i64,
+                q[1].floor() as i64,
+                q[2].floor() as i64,
+            ]
+        })
+    };
+    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::with_capacity(centroids.len());
+    for (i, (c, size)) in centroids.iter().enumerate() {
+        let Some(k) = cell(c) else { continue };
+        let mut looked = 0;
+        'cells: for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let Some(others) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
+                        continue;
+                    };
+                    for &j in others {
+                        looked += 1;
+                        if looked > CANDIDATES {
+                            break 'cells;
+                        }
+                        let (cj, sj) = centroids[j];
+                        if (c - cj).norm() > SHARE * size.min(sj) {
+                            continue;
+                        }
+                        let other = block_polyhedron(&format!("blocks[{j}]"), &blocks[j])?;
+                        let depth = other
+                            .faces
+                            .iter()
+                            .map(|f| f.offset - f.normal.dot(c))
+                            .fold(f64::INFINITY, f64::min);
+                        if depth > 0.0 {
+                            return Err(err(
+                                format!("blocks[{i}]"),
+                                format!(
+                                    "block \"{}\" coincides with or heavily overlaps blocks[{j}] (\"{}\"): its centroid lies inside it, {:.3e} m from its centroid",
+                                    blocks[i].id,
+                                    blocks[j].id,
+                                    (c - cj).norm()
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        grid.entry(k).or_default().push(i);
+    }
     Ok(())
 }
 
 /// The block's mass and every principal moment of inertia must be normal positive numbers:
 /// a vanishing one makes the mass matrix M (and M + hC/2) singular.
-fn massive_enough(path: &str, solid: &ConvexPolyhedron, density: f64) -> R {
+fn massive_enough(
+    path: &str,
+    solid: &ConvexPolyhedron,
+    density: f64,
+) -> Result<crate::geometry::MassProperties, SceneError> {
     let props = solid.mass_properties();
     let mass = density * props.volume;
     let inertia = props.inertia * density;
@@ -240,7 +319,7 @@ fn massive_enough(path: &str, solid: &ConvexPolyhedron, density: f64) -> R {
             ),
         ));
     }
-    Ok(())
+    Ok(props)
 }
 
 /// Builds the polyhedron of a block spec (box or polyhedron), with errors at `path`.

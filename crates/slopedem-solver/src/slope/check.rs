@@ -3,7 +3,7 @@
 use crate::scene::{Scene, SceneError, SlopeSpec};
 
 /// Value checks of the slope form, each naming its JSON path.
-pub(super) fn check(scene: &Scene, s: &SlopeSpec) -> Result<(), SceneError> {
+pub(crate) fn check(scene: &Scene, s: &SlopeSpec) -> Result<(), SceneError> {
     let bad = |path: String, msg: String| Err(SceneError::invalid(path, msg));
     let finite3 = |v: &[f64; 3]| v.iter().all(|c| c.is_finite());
     if !finite3(&s.domain.min) {

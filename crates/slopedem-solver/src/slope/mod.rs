@@ -36,6 +36,7 @@ mod sliver;
 #[cfg(test)]
 mod tests;
 
+pub(crate) use check::check as check_slope;
 pub use profile::{dip_normal, profile_segments, ProfileSegment};
 pub use report::{
     BlockAspect, BlockEdge, BlockThickness, BlockVolume, GeneratedReport, SetPersistence,
