@@ -216,6 +216,9 @@ paths:
         `next_from_step` is where to continue: the step of the next stored record when the page
         is full, the step after the last record returned while the job is still queued or
         running, and null once the job has finished and everything up to `to_step` was returned.
+        `partial` is true when the job ended failed or cancelled: the history its last attempt
+        stored is kept (retention policy: kept, marked partial, never extended; a requeued
+        attempt's history is removed) and `attempt` says which attempt it is.
 
         With `Accept: text/csv` or `format=csv` the same records come as CSV: a header row
         `step,time,kinetic,kinetic_nonsliding,sliding_blocks`, then one record a line, and
@@ -235,6 +238,12 @@ paths:
           headers:
             X-Next-From-Step:
               description: CSV only; `next_from_step` when it is not null.
+              schema: { type: integer, minimum: 0 }
+            X-Partial:
+              description: CSV only; `partial` (`true` or `false`).
+              schema: { type: string, enum: ["true", "false"] }
+            X-Attempt:
+              description: CSV only; `attempt`.
               schema: { type: integer, minimum: 0 }
           content:
             application/json:
@@ -482,7 +491,16 @@ components:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
     InvalidScene:
-      description: Well-formed JSON that is not an acceptable scene; `path` is the JSON path.
+      description: >-
+        Well-formed JSON that is not an acceptable scene; `path` is the JSON path. This includes
+        a scene over the server's resource budgets, estimated from the document alone before it
+        is accepted: `control.record_every` (energy records of one run or trial over
+        `--max-job-records`, or records driving the memory estimate), `contacts.lp_refine`
+        (lumped points driving the memory estimate over `--max-job-memory-mb`), `blocks` or
+        `slope.max_blocks` (blocks and contacts driving it; or all blocks' vertices over
+        `--max-vertices`), `blocks[i].polyhedron.vertices` / `.faces` (one polyhedron over
+        `--max-block-vertices`, checked before its validation runs). The message gives the
+        estimate and the limit.
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
@@ -638,14 +656,30 @@ components:
     EnergyPage:
       type: object
       additionalProperties: false
-      required: [job, trial, records, next_from_step]
+      required: [job, trial, records, next_from_step, partial, attempt]
       properties:
         job: { type: string }
         trial: { type: integer, minimum: 0 }
         records:
           type: array
           items: { $ref: "#/components/schemas/EnergyRecord" }
-        next_from_step: { type: [integer, "null"], minimum: 0 }
+        next_from_step:
+          type: [integer, "null"]
+          minimum: 0
+          description: >-
+            Where to continue; null when nothing more will be stored and all of it was returned.
+            Null does not by itself mean the run is complete: see `partial`.
+        partial:
+          type: boolean
+          description: >-
+            True when the job ended failed or cancelled. Its history is kept as its last
+            attempt stored it (up to the step it stopped at, at most --max-job-records records
+            per run or trial) and never extended; it is not a complete run. A requeued attempt's
+            history (shutdown, crash, lost lease) is removed before the job runs again.
+        attempt:
+          type: integer
+          minimum: 0
+          description: The attempt whose history this is (1 for the first claim, 0 if never claimed).
 
     Vec3:
       type: array

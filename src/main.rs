@@ -114,6 +114,18 @@ fn run(args: RunArgs) -> ExitCode {
     };
     // The document text is not needed once parsed (a million box blocks are ~85 MB of it).
     drop(text);
+    // The service's budgets (its default flags), as warnings: the command line runs anyway.
+    let limits = slopedem_solver::budget::Limits::default();
+    let over = limits
+        .check_sizes(&scene)
+        .err()
+        .map(|e| (e.path, e.message));
+    let estimate = slopedem_solver::budget::estimate(&scene);
+    for (path, message) in over.into_iter().chain(limits.over(&scene, &estimate)) {
+        eprintln!(
+            "slopedem run: warning: {path}: {message} (a `slopedem serve` with default flags would reject this scene)"
+        );
+    }
     let options = slopedem_solver::analysis::RunOptions {
         threads: args.threads,
         max_wall_seconds: None,

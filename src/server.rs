@@ -58,6 +58,22 @@ pub struct ServeArgs {
     /// 10 s for a slot, then get 503 `too_many_submissions`.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub max_concurrent_submits: u32,
+    /// Estimated memory of one job, MiB: a scene estimated over it (blocks, contacts, lumped
+    /// points, energy records) is rejected at submit with 422 naming the field that drives it.
+    #[arg(long, default_value_t = 8192, value_parser = clap::value_parser!(u64).range(1..=1 << 30))]
+    pub max_job_memory_mb: u64,
+    /// Energy records of one run (or one factor-of-safety trial): a scene that could store more
+    /// is rejected at submit (422, `control.record_every`); a running job that reaches it ends
+    /// failed.
+    #[arg(long, default_value_t = 2_000_000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_job_records: u64,
+    /// Vertices of all blocks of a scene (8 per box), checked before any polyhedron is built.
+    #[arg(long, default_value_t = 16_000_000, value_parser = clap::value_parser!(u64).range(4..))]
+    pub max_vertices: u64,
+    /// Vertices of one polyhedron block (its faces: at most twice that), checked before its
+    /// O(vertices × faces) validation runs.
+    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u64).range(4..))]
+    pub max_block_vertices: u64,
     /// PostgreSQL only: how long a claimed job stays this server's without renewal (renewed
     /// three times per lease while it runs); a job whose server died runs again elsewhere once
     /// its lease has run out.
@@ -114,6 +130,8 @@ pub struct ServiceConfig {
     pub lease: Duration,
     /// PostgreSQL: this server's name in the lease records (None: hostname-pid).
     pub host_id: Option<String>,
+    /// Resource budgets checked at submit, and the record budget of a running job.
+    pub limits: slopedem_solver::budget::Limits,
 }
 
 impl ServiceConfig {
@@ -138,6 +156,7 @@ impl ServiceConfig {
             durability: store::Durability::Full,
             lease: Duration::from_secs(30),
             host_id: None,
+            limits: slopedem_solver::budget::Limits::default(),
         }
     }
 }
@@ -158,6 +177,12 @@ impl From<ServeArgs> for ServiceConfig {
             max_concurrent_submits: a.max_concurrent_submits as usize,
             lease: Duration::from_secs_f64(a.lease_seconds),
             host_id: a.host_id.filter(|h| !h.is_empty()),
+            limits: slopedem_solver::budget::Limits {
+                max_job_memory_bytes: a.max_job_memory_mb.saturating_mul(1 << 20),
+                max_job_records: a.max_job_records,
+                max_vertices: a.max_vertices,
+                max_block_vertices: a.max_block_vertices,
+            },
             ..ServiceConfig::new(a.db)
         }
     }
@@ -260,6 +285,7 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
         submits: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_submits)),
         max_concurrent_submits: config.max_concurrent_submits,
         submit_queue_wait: config.submit_queue_wait,
+        limits: config.limits,
     };
     let app = crate::http::router(state);
     let limits = crate::net::ConnLimits {
@@ -276,6 +302,7 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
             max_job_seconds: config.max_job_seconds,
             flush_interval: config.flush_interval,
             poll_interval: config.poll_interval,
+            max_job_records: config.limits.max_job_records,
         },
         queue,
         stopping.clone(),

@@ -60,7 +60,9 @@ async fn submit(State(state): State<AppState>, request: Request) -> Result<Respo
             })
         }
     };
-    // Parsing and validating a large scene is CPU work: keep it off the async threads.
+    // Parsing and validating a large scene is CPU work: keep it off the async threads. The size
+    // limits are checked before any polyhedron is built, the budgets after validation.
+    let limits = state.limits;
     let (text, label, body_hash, scene_hash, block_ids) = tokio::task::spawn_blocking(move || {
         let text = match String::from_utf8(body.to_vec()) {
             Ok(t) => t,
@@ -71,7 +73,7 @@ async fn submit(State(state): State<AppState>, request: Request) -> Result<Respo
                 })
             }
         };
-        let scene = slopedem_solver::scene::parse_scene(&text)?;
+        let scene = slopedem_solver::budget::parse_scene_within(&text, &limits)?;
         check_name_lengths(&scene)?;
         let body_hash = sha256_hex(text.as_bytes());
         let scene_hash = scene.canonical_hash();

@@ -50,6 +50,8 @@ pub struct AppState {
     pub max_concurrent_submits: usize,
     /// How long a submission waits for a slot before 503 `too_many_submissions`.
     pub submit_queue_wait: Duration,
+    /// Resource budgets a scene must fit (`--max-job-memory-mb`, `--max-job-records`, ...).
+    pub limits: slopedem_solver::budget::Limits,
 }
 
 /// One route the router serves.

@@ -30,6 +30,10 @@ const MAX_TRIAL: u32 = 1_000_000;
 pub const ENERGY_CSV_HEADER: &str = "step,time,kinetic,kinetic_nonsliding,sliding_blocks";
 /// Response header carrying `next_from_step` for CSV pages.
 const NEXT_FROM_STEP: HeaderName = HeaderName::from_static("x-next-from-step");
+/// Response header carrying `partial` for CSV pages.
+const PARTIAL: HeaderName = HeaderName::from_static("x-partial");
+/// Response header carrying `attempt` for CSV pages.
+const ATTEMPT: HeaderName = HeaderName::from_static("x-attempt");
 
 async fn load_job(state: &AppState, id: uuid::Uuid) -> Result<JobRecord, ApiError> {
     state
@@ -94,6 +98,9 @@ async fn energy(
         to_step.is_none_or(|to| next <= to).then_some(next)
     };
 
+    // Retention: a failed or cancelled job keeps the history its last attempt stored, marked
+    // partial; a requeued attempt's history is removed before the job runs again.
+    let partial = matches!(job.status, JobStatus::Failed | JobStatus::Cancelled);
     if csv {
         let mut body = String::with_capacity(64 * (records.len() + 1));
         body.push_str(ENERGY_CSV_HEADER);
@@ -108,6 +115,12 @@ async fn energy(
                 response.headers_mut().insert(NEXT_FROM_STEP, v);
             }
         }
+        let h = response.headers_mut();
+        h.insert(
+            PARTIAL,
+            HeaderValue::from_static(if partial { "true" } else { "false" }),
+        );
+        h.insert(ATTEMPT, HeaderValue::from(job.attempts));
         Ok(response)
     } else {
         Ok(Json(EnergyPage {
@@ -115,6 +128,8 @@ async fn energy(
             trial,
             records,
             next_from_step,
+            partial,
+            attempt: job.attempts,
         })
         .into_response())
     }

@@ -74,8 +74,14 @@ pub struct EnergyPage {
     /// Records in step order.
     pub records: Vec<EnergyRecord>,
     /// Where to continue: the next stored record's step, or (while the job runs) the step
-    /// after the last one returned; null when the series is complete and all of it was returned.
+    /// after the last one returned; null when nothing more will be stored and all of it was
+    /// returned (see `partial` for whether that is the whole run).
     pub next_from_step: Option<u64>,
+    /// True when the job ended failed or cancelled: the series is the partial history of the
+    /// attempt that stopped (kept, never extended), not a complete run.
+    pub partial: bool,
+    /// The attempt whose history this is (1 for the first claim; 0 while never claimed).
+    pub attempt: u32,
 }
 
 /// Final block results (`BlockList`).

@@ -35,6 +35,9 @@ pub struct WorkerConfig {
     pub flush_interval: Duration,
     /// How often an idle worker looks for work when not woken.
     pub poll_interval: Duration,
+    /// Energy records one run (or one trial) may store (`--max-job-records`); a job that
+    /// reaches it ends failed.
+    pub max_job_records: u64,
 }
 
 /// Everything the worker tasks share.
@@ -169,6 +172,7 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
         if let Some(d) = limit.and_then(|(s, _)| Duration::try_from_secs_f64(s).ok()) {
             observer.set_deadline(Instant::now() + d);
         }
+        observer.set_record_budget(config.max_job_records);
         let options = RunOptions {
             threads: Some(config.threads),
             max_wall_seconds: limit.map(|l| l.0),
@@ -264,6 +268,17 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
         requeue(store, &lease, true, &reason).await;
         return;
     }
+    if cause == StopCause::RecordBudget {
+        // Whether or not the solver got to its end, the stored history is cut at the budget.
+        let (trial, step) = seen.over_budget.unwrap_or_default();
+        let reason = format!(
+            "record budget reached: trial {trial} would store more than {} energy records \
+             (--max-job-records) at step {step}; raise control.record_every",
+            shared.config.max_job_records
+        );
+        fail_unless_cancelled(store, &lease, cause, &reason).await;
+        return;
+    }
     match result {
         Ok(doc) => finish_done(store, &lease, doc, &seen).await,
         Err(RunError::Cancelled { step }) => match cause {
@@ -287,11 +302,14 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
                 let (limit_s, source) = limit.unwrap_or((0.0, "a wall-time limit"));
                 let reason =
                     format!("wall-time limit of {limit_s} s ({source}) reached at step {step}");
-                end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
+                fail_unless_cancelled(store, &lease, cause, &reason).await;
             }
-            StopCause::None | StopCause::LeaseLost | StopCause::StoreFailed => {
+            StopCause::None
+            | StopCause::LeaseLost
+            | StopCause::StoreFailed
+            | StopCause::RecordBudget => {
                 let reason = format!("the solver stopped at step {step} without being asked to");
-                end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
+                fail_unless_cancelled(store, &lease, cause, &reason).await;
             }
         },
         Err(RunError::WallTimeExceeded {
@@ -301,15 +319,40 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
             let source = limit.map_or("a wall-time limit", |l| l.1);
             let reason =
                 format!("wall-time limit of {limit_seconds} s ({source}) reached at step {step}");
-            end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
+            fail_unless_cancelled(store, &lease, cause, &reason).await;
         }
         Err(RunError::Scene(e)) => {
             let reason = format!("scene rejected at set-up: {e}");
-            end(store.finish(&lease, Finish::Failed(&reason)).await, &lease);
+            fail_unless_cancelled(store, &lease, cause, &reason).await;
         }
         Err(e @ RunError::ThreadPool(_)) => {
             requeue(store, &lease, true, &e.to_string()).await;
         }
+    }
+}
+
+/// Ends an attempt as failed with `reason`, unless a cancel was asked for before it ended
+/// (a cancel during set-up is learnt only when set-up is over, by which time a wall-time limit
+/// or a set-up error may have ended the attempt first): then it ends cancelled, and the reason
+/// it would have failed with is kept in its message.
+async fn fail_unless_cancelled(
+    store: &DynStore,
+    lease: &crate::store::Lease,
+    cause: StopCause,
+    reason: &str,
+) {
+    let cancelled = cause == StopCause::Cancel
+        || matches!(
+            store.renew(lease).await,
+            Ok(LeaseState::Held {
+                cancel_requested: true
+            })
+        );
+    if cancelled {
+        let reason = format!("cancelled by request (the attempt ended first: {reason})");
+        end(store.finish(lease, Finish::Cancelled(&reason)).await, lease);
+    } else {
+        end(store.finish(lease, Finish::Failed(reason)).await, lease);
     }
 }
 
@@ -409,6 +452,7 @@ mod tests {
             max_job_seconds: Some(10.0),
             flush_interval: Duration::from_millis(200),
             poll_interval: Duration::from_millis(200),
+            max_job_records: u64::MAX,
         };
         assert_eq!(
             wall_limit(&config, &scene),

@@ -30,6 +30,8 @@ pub enum StopCause {
     LeaseLost = 4,
     /// The store failed while writing the job's history.
     StoreFailed = 5,
+    /// A run (or a factor-of-safety trial) reached `--max-job-records` energy records.
+    RecordBudget = 6,
 }
 
 /// A stop cause shared between the solver thread and the job's writer task.
@@ -55,6 +57,7 @@ impl StopFlag {
             3 => StopCause::WallTime,
             4 => StopCause::LeaseLost,
             5 => StopCause::StoreFailed,
+            6 => StopCause::RecordBudget,
             _ => StopCause::None,
         }
     }
@@ -63,8 +66,10 @@ impl StopFlag {
 /// What the observer saw, returned with the solver's result.
 #[derive(Debug, Clone, Default)]
 pub struct Seen {
-    /// Energy records per trial.
+    /// Energy records per trial (those stored: at most the record budget each).
     pub records: BTreeMap<u32, u64>,
+    /// The trial and step at which the record budget was reached, if it was.
+    pub over_budget: Option<(u32, u64)>,
 }
 
 /// The observer a worker passes to [`slopedem_solver::analysis::run`].
@@ -73,6 +78,7 @@ pub struct JobObserver {
     stop: Arc<StopFlag>,
     shutdown: Arc<AtomicBool>,
     deadline: Option<Instant>,
+    max_records: u64,
     flush_every: Duration,
     last_flush: Instant,
     batch: ProgressBatch,
@@ -93,6 +99,7 @@ impl JobObserver {
             stop,
             shutdown,
             deadline: None,
+            max_records: u64::MAX,
             flush_every,
             last_flush: Instant::now(),
             batch: ProgressBatch::default(),
@@ -103,6 +110,12 @@ impl JobObserver {
     /// Stops the solver (with [`StopCause::WallTime`]) once `deadline` passes.
     pub fn set_deadline(&mut self, deadline: Instant) {
         self.deadline = Some(deadline);
+    }
+
+    /// Stops the solver (with [`StopCause::RecordBudget`]) when a run or trial would store more
+    /// than `max` energy records; the records beyond it are not stored.
+    pub fn set_record_budget(&mut self, max: u64) {
+        self.max_records = max;
     }
 
     /// Sends what is buffered (and the progress now). Blocks while the writer is behind.
@@ -142,9 +155,16 @@ impl Observer for JobObserver {
         {
             return;
         }
+        let stored = self.seen.records.entry(trial).or_insert(0);
+        if *stored >= self.max_records {
+            // Over budget: store nothing more of this run and stop it at the next step.
+            self.seen.over_budget.get_or_insert((trial, record.step));
+            self.stop.raise(StopCause::RecordBudget);
+            return;
+        }
+        *stored += 1;
         self.batch.energy.push((trial, *record));
         self.batch.progress.kinetic = record.kinetic;
-        *self.seen.records.entry(trial).or_insert(0) += 1;
     }
 
     fn on_slide_flag(&mut self, trial: u32, step: u64, block: usize, id: &str, sliding: bool) {

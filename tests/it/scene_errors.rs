@@ -169,6 +169,39 @@ fn slopedem_run_exits_2_with_the_path_on_a_rejected_scene() {
 }
 
 #[test]
+fn slopedem_run_warns_about_a_scene_over_the_service_budget_and_runs_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(include_str!("../../examples/sliding-block.json")).unwrap();
+    // Up to 3,000,002 records by max_steps (the run itself ends at its duration, ~4,000 steps).
+    v["control"]["record_every"] = json!(1);
+    v["control"]["max_steps"] = json!(3_000_000);
+    let path = dir.path().join("long.json");
+    std::fs::write(&path, v.to_string()).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem"))
+        .args(["run", "--threads", "1", "--out"])
+        .arg(dir.path().join("r.json"))
+        .arg(&path)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("warning: control.record_every") && err.contains("3000002"),
+        "{err}"
+    );
+    // Within budget: no warning.
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/sliding-block.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem"))
+        .args(["run", scene, "--threads", "1", "--out"])
+        .arg(dir.path().join("r2.json"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("warning"));
+}
+
+#[test]
 fn slopedem_run_writes_the_result_document() {
     let dir = tempfile::tempdir().unwrap();
     let out_path = dir.path().join("r.json");
@@ -234,4 +267,48 @@ fn vanishing_densities_and_masses_are_rejected_not_run_into_a_panic() {
     v["materials"]["rock"]["density"] = json!(2600.0);
     v["blocks"][1]["box"]["size"] = json!([1e-3, 1e-3, 1e-3]);
     parse_scene(&v.to_string()).unwrap();
+}
+
+#[test]
+fn coincident_blocks_are_rejected_with_the_pair_named_in_linear_time() {
+    // A copy of b1 shifted by a hair: the same block twice.
+    let mut v = base();
+    v["blocks"].as_array_mut().unwrap().push(json!({"id": "b2", "material": "rock", "box": {"center": [0, 0, 0.5000001], "size": [1, 1, 1]}}));
+    let (path, message) = rejected(&v);
+    assert_eq!(path, "blocks[2]");
+    assert!(
+        message.contains("\"b1\"") && message.contains("blocks[1]"),
+        "{message}"
+    );
+    // A smaller block inside a larger one, centred on it.
+    let mut v = base();
+    v["blocks"].as_array_mut().unwrap().push(json!({"id": "small", "material": "rock", "box": {"center": [0, 0, 0.5], "size": [0.5, 0.5, 0.5]}}));
+    assert_eq!(rejected(&v).0, "blocks[2]");
+    // Side by side (touching faces) is fine, and so is a grid of them.
+    let mut blocks = vec![v["blocks"][0].clone()];
+    for i in 0..20 {
+        for j in 0..20 {
+            blocks.push(json!({"id": format!("g{i}_{j}"), "material": "rock",
+                "box": {"center": [i as f64 * 0.2 - 1.9, j as f64 * 0.2 - 1.9, 0.1], "size": [0.2, 0.2, 0.2]}}));
+        }
+    }
+    v["blocks"] = Value::Array(blocks);
+    parse_scene(&v.to_string()).expect("a grid of touching boxes is valid");
+    // Issue 19: 29,791 coincident boxes took 78 s in the contact search; now a quick 422.
+    let mut v = base();
+    let b1 = v["blocks"][1].clone();
+    let mut blocks = vec![v["blocks"][0].clone()];
+    for i in 0..29_791 {
+        let mut b = b1.clone();
+        b["id"] = json!(format!("c{i}"));
+        blocks.push(b);
+    }
+    v["blocks"] = Value::Array(blocks);
+    let t0 = std::time::Instant::now();
+    assert_eq!(rejected(&v).0, "blocks[2]");
+    assert!(
+        t0.elapsed() < std::time::Duration::from_secs(2),
+        "{:?}",
+        t0.elapsed()
+    );
 }

@@ -9,6 +9,7 @@ mod generated_client;
 mod harness;
 mod hygiene;
 mod lifecycle;
+mod limits;
 mod load;
 mod openapi;
 mod pg;

@@ -7,11 +7,10 @@ use serde_json::json;
 use slopedem_solver::result::EnergyRecord;
 use std::time::{Duration, Instant};
 
-/// The sliding block, running until stopped (about a day of simulated time).
+/// The sliding block, running until stopped (minutes here; 50 M steps at most, so its
+/// 1,000,002 energy records stay within the default `--max-job-records`).
 pub fn endless_scene() -> String {
-    sliding_block_with(
-        json!({"duration": 1.0e5, "max_steps": 1_000_000_000_000u64, "record_every": 50}),
-    )
+    sliding_block_with(json!({"duration": 1.0e5, "max_steps": 50_000_000u64, "record_every": 50}))
 }
 
 /// The sliding block with `max_steps` chosen so that the run takes about `seconds` here.
@@ -19,7 +18,7 @@ pub fn scene_taking(seconds: f64) -> String {
     let t0 = Instant::now();
     let probe = in_process(SLIDING_BLOCK);
     let per_step = t0.elapsed().as_secs_f64() / probe.steps.max(1) as f64;
-    let steps = ((seconds / per_step) as u64).clamp(2_000, 50_000_000);
+    let steps = ((seconds / per_step) as u64).clamp(2_000, 40_000_000);
     sliding_block_with(json!({"duration": 1.0e5, "max_steps": steps, "record_every": 20}))
 }
 
@@ -137,7 +136,7 @@ async fn wall_time_limits_end_a_job_as_failed_naming_the_limit(db: TestDb) {
     let server = Server::start(cfg);
     let c = Client::new(&server);
     let scene_limited = sliding_block_with(
-        json!({"duration": 1.0e5, "max_steps": 1_000_000_000_000u64, "max_wall_seconds": 0.2}),
+        json!({"duration": 1.0e5, "max_steps": 10_000_000u64, "max_wall_seconds": 0.2}),
     );
     let by_scene = c.submit(&scene_limited).await;
     let by_service = c.submit(&endless_scene()).await;
