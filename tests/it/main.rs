@@ -3,6 +3,7 @@
 mod accuracy;
 mod fos;
 mod physics;
+mod property;
 mod scene_errors;
 mod service;
 mod slope;
