@@ -57,7 +57,8 @@ pub struct Limits {
     /// 2,000,000: the default `max_steps` with the default `record_every` needs 1,000,002).
     pub max_job_records: u64,
     /// Vertices of one polyhedron block (`--max-block-vertices`, default 1024); its faces may
-    /// number at most twice that.
+    /// number at most twice that and list at most six times that many vertex indices in all
+    /// (a closed polyhedron lists each edge twice, and has at most 3V - 6 edges).
     pub max_block_vertices: u64,
     /// Vertices of all blocks, 8 per box (`--max-vertices`, default 16,000,000: twice the
     /// 100³ grid of boxes).
@@ -263,6 +264,17 @@ impl Limits {
                             format!(
                                 "{f} faces; a block may have at most {} (twice --max-block-vertices)",
                                 2 * self.max_block_vertices
+                            ),
+                        ));
+                    }
+                    // A closed polyhedron lists each of its E <= 3V - 6 edges twice.
+                    let corners: u64 = p.faces.iter().map(|f| f.len() as u64).sum();
+                    if corners > 6 * self.max_block_vertices {
+                        return Err(SceneError::invalid(
+                            format!("blocks[{i}].polyhedron.faces"),
+                            format!(
+                                "the faces list {corners} vertex indices in all; a block may list at most {} (six times --max-block-vertices)",
+                                6 * self.max_block_vertices
                             ),
                         ));
                     }

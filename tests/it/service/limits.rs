@@ -87,6 +87,14 @@ async fn budgets_are_checked_at_submit_and_name_the_driving_field(db: TestDb) {
         &["17", "16", "--max-block-vertices"],
     )
     .await;
+    // Faces that list more indices than a closed polyhedron of 16 vertices can (6 x 16).
+    let listed = scene_with(|v| {
+        let vertices: Vec<Value> = (0..8).map(|i| json!([i, 0, 0])).collect();
+        let face: Vec<usize> = (0..8).collect();
+        v["blocks"][1] = json!({"id": "p", "material": "rock",
+            "polyhedron": {"vertices": vertices, "faces": vec![face; 13]}});
+    });
+    assert_422(&c, &listed, "blocks[1].polyhedron.faces", &["104", "96"]).await;
     // All blocks' vertices over --max-vertices (8 per box): 5^3 + 1 boxes are 1008.
     assert_422(&c, &grid(5, 0), "blocks", &["1008", "--max-vertices"]).await;
     server.shutdown();
