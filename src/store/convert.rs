@@ -7,12 +7,25 @@ use uuid::Uuid;
 
 /// The result document without its long arrays (energy, blocks).
 pub(super) fn summary_json(doc: &ResultDoc) -> Result<String, StoreError> {
-    let mut v = serde_json::to_value(doc).map_err(|e| StoreError::Corrupt(e.to_string()))?;
+    // A copy without the long arrays (cloning records is a copy of 48 bytes each; turning them
+    // into JSON values, as serialising the whole document to a value did, is ~10 times that).
+    let mut lean = doc.clone();
+    lean.energy = Vec::new();
+    lean.blocks = Vec::new();
+    let mut v = serde_json::to_value(&lean).map_err(|e| StoreError::Corrupt(e.to_string()))?;
     if let Some(o) = v.as_object_mut() {
         o.remove("energy");
         o.remove("blocks");
     }
     serde_json::to_string(&v).map_err(|e| StoreError::Corrupt(e.to_string()))
+}
+
+/// The texts a done job's result row stores: the whole document and its summary. Both stores
+/// make them before they open the finish transaction, so the write lock (SQLite's `BEGIN
+/// IMMEDIATE`, PostgreSQL's row lock) is not held while a long result is serialised.
+pub(super) fn result_texts(doc: &ResultDoc) -> Result<(String, String), StoreError> {
+    let document = serde_json::to_string(doc).map_err(|e| StoreError::Corrupt(e.to_string()))?;
+    Ok((document, summary_json(doc)?))
 }
 
 /// A stored job id.
@@ -38,4 +51,35 @@ pub(super) fn to_u64(v: i64, what: &str) -> Result<u64, StoreError> {
 /// An INTEGER column read back as a 32-bit count.
 pub(super) fn to_u32(v: i64, what: &str) -> Result<u32, StoreError> {
     u32::try_from(v).map_err(|_| StoreError::Corrupt(format!("{what} = {v}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lean_summary_is_the_document_without_its_long_arrays() {
+        let mut scene =
+            slopedem_solver::scene::parse_scene(include_str!("../../examples/sliding-block.json"))
+                .expect("example");
+        scene.control.max_steps = 200;
+        let doc = slopedem_solver::analysis::run(
+            scene,
+            &slopedem_solver::analysis::RunOptions {
+                threads: Some(1),
+                max_wall_seconds: None,
+            },
+            &mut slopedem_solver::analysis::NoObserver,
+        )
+        .expect("runs");
+        assert!(!doc.energy.is_empty() && !doc.blocks.is_empty());
+        // The definition: the whole document as a value, less `energy` and `blocks`.
+        let mut whole = serde_json::to_value(&doc).unwrap();
+        let o = whole.as_object_mut().unwrap();
+        o.remove("energy");
+        o.remove("blocks");
+        let (document, summary) = result_texts(&doc).unwrap();
+        assert_eq!(summary, serde_json::to_string(&whole).unwrap());
+        assert_eq!(document, serde_json::to_string(&doc).unwrap());
+    }
 }

@@ -19,7 +19,7 @@
 //!
 //! Times are the database's (`now()`), so hosts' clocks do not matter.
 
-use super::convert::{parse_id, parse_status, summary_json, to_i64, to_u32, to_u64};
+use super::convert::{parse_id, parse_status, result_texts, to_i64, to_u32, to_u64};
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, EnergyQuery, Finish, JobCursor, JobFilter, JobPage,
     JobProgress, JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch,
@@ -462,6 +462,11 @@ impl PgStore {
         lease: &Lease,
         how: Finish<'_>,
     ) -> Result<Option<JobStatus>, StoreError> {
+        // Serialised before the transaction takes the job's row lock (issue 19, item 1).
+        let texts = match how {
+            Finish::Done(doc) => Some(result_texts(doc)?),
+            _ => None,
+        };
         let mut tx = self.pool.begin().await?;
         let status: Option<String> = match how {
             Finish::Done(doc) => {
@@ -507,10 +512,10 @@ impl PgStore {
             return Ok(None);
         };
         let status = parse_status(&status)?;
-        if let (JobStatus::Done, Finish::Done(doc)) = (status, how) {
+        if let (JobStatus::Done, Finish::Done(doc), Some((document, summary))) =
+            (status, how, texts)
+        {
             insert_blocks(&mut tx, lease.key, &doc.blocks).await?;
-            let document =
-                serde_json::to_string(doc).map_err(|e| StoreError::Corrupt(e.to_string()))?;
             sqlx::query(
                 "INSERT INTO results (job, outcome, stop_reason, steps, summary, document) \
                  VALUES ($1, $2, $3, $4, $5, $6)",
@@ -519,7 +524,7 @@ impl PgStore {
             .bind(doc.outcome.as_str())
             .bind(&doc.stop_reason)
             .bind(to_i64(doc.steps, "steps")?)
-            .bind(summary_json(doc)?)
+            .bind(summary)
             .bind(document)
             .execute(&mut *tx)
             .await?;

@@ -8,7 +8,7 @@
 //! `BEGIN IMMEDIATE`, so they take the write lock up front and wait on the busy timeout
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
-use super::convert::{parse_id, parse_status, summary_json, to_i64, to_u32, to_u64};
+use super::convert::{parse_id, parse_status, result_texts, to_i64, to_u32, to_u64};
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, JobCursor, JobFilter,
     JobPage, JobProgress, JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch,
@@ -279,6 +279,11 @@ impl SqliteStore {
         lease: &Lease,
         how: Finish<'_>,
     ) -> Result<Option<JobStatus>, StoreError> {
+        // Serialised before the write lock is taken (issue 19, item 1).
+        let texts = match how {
+            Finish::Done(doc) => Some(result_texts(doc)?),
+            _ => None,
+        };
         let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
         let status: Option<String> = match how {
             Finish::Done(doc) => {
@@ -325,11 +330,10 @@ impl SqliteStore {
             return Ok(None);
         };
         let status = parse_status(&status)?;
-        if let (JobStatus::Done, Finish::Done(doc)) = (status, how) {
+        if let (JobStatus::Done, Finish::Done(doc), Some((document, summary))) =
+            (status, how, texts)
+        {
             insert_blocks(&mut tx, lease.key, &doc.blocks).await?;
-            let document =
-                serde_json::to_string(doc).map_err(|e| StoreError::Corrupt(e.to_string()))?;
-            let summary = summary_json(doc)?;
             sqlx::query(
                 "INSERT INTO results (job, outcome, stop_reason, steps, summary, document) \
                  VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
