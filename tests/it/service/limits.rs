@@ -147,18 +147,16 @@ async fn slope_form_static_checks_run_at_submit(db: TestDb) {
         &["increase"],
     )
     .await;
-    if slope["slope"]["joint_sets"]
-        .as_array()
-        .is_some_and(|s| !s.is_empty())
-    {
-        assert_422(
-            &c,
-            &with(&|v| v["slope"]["joint_sets"][0]["dip_deg"] = 95.0.into()),
-            "slope.joint_sets[0].dip_deg",
-            &["90"],
-        )
-        .await;
-    }
+    assert_422(
+        &c,
+        &with(&|v| {
+            v["slope"]["joint_sets"] =
+                json!([{"dip_deg": 95, "dip_direction_deg": 90, "spacing": 2.0, "joint": "bedding"}])
+        }),
+        "slope.joint_sets[0].dip_deg",
+        &["90"],
+    )
+    .await;
     assert_422(
         &c,
         &with(&|v| v["slope"]["planes"] = json!([{"dip_deg": -5, "dip_direction_deg": 90, "through": [0, 0, 0], "joint": v["slope"]["intact"].clone()}])),
