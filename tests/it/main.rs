@@ -4,6 +4,7 @@ mod accuracy;
 mod fos;
 mod initial;
 mod physics;
+mod property;
 mod scene_errors;
 mod service;
 mod slope;
