@@ -271,3 +271,147 @@ fn the_block_order_does_not_change_the_result() {
         assert!(worst < 1e-9, "order {order:?}: {worst:e}");
     }
 }
+
+/// Item 6: a block slides (φ 10°) on a free slab that is held by its base (φ 60°), on a 30°
+/// incline. The slipping face flags the slider, not the slab it slides on (the slab moves
+/// far less than half the slip speed), so the slab is neither flagged nor dropped from E'k.
+#[test]
+fn a_slipping_contact_flags_the_slider_not_the_block_under_it() {
+    let t = 30f64.to_radians();
+    let v = json!({
+        "version": 1,
+        "label": "slider on a held slab",
+        "gravity": [G * t.sin(), 0.0, -G * t.cos()],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {
+            "rough": {"kn": 1e10, "ks": 5e9, "friction_deg": 60.0},
+            "smooth": {"kn": 1e10, "ks": 5e9, "friction_deg": 10.0}
+        },
+        "blocks": [
+            {"id": "base", "material": "rock", "fixed": true,
+             "box": {"center": [0, 0, -0.5], "size": [40, 6, 1]}},
+            {"id": "slab", "material": "rock",
+             "box": {"center": [0, 0, 0.25], "size": [6, 3, 0.5]}},
+            {"id": "slider", "material": "rock",
+             "box": {"center": [-1.5, 0, 1.0], "size": [1, 1, 1]}}
+        ],
+        "contacts": {"joint": "rough", "pairs": [{"a": "slab", "b": "slider", "joint": "smooth"}]},
+        "control": {"duration": 0.4, "record_every": 20, "initial": "equilibrium"}
+    });
+    let r = run_value(&v, None);
+    let (slab, slider) = (block(&r, "slab"), block(&r, "slider"));
+    println!(
+        "slider moved {:.3e} m, flagged {}; slab moved {:.3e} m, flagged {} (first {:?})",
+        norm(slider.displacement),
+        slider.sliding,
+        norm(slab.displacement),
+        slab.sliding,
+        slab.first_sliding_step
+    );
+    // The slider runs ½·g·(sin θ − tan φ cos θ)·t² down the slab.
+    let a = G * (t.sin() - 10f64.to_radians().tan() * t.cos());
+    assert!(slider.displacement[0] > 0.4 * a * r.time * r.time);
+    assert!(slider.sliding && slider.first_sliding_step.is_some());
+    assert!(norm(slab.displacement) < 1e-3 * norm(slider.displacement));
+    assert!(
+        !slab.sliding && slab.first_sliding_step.is_none(),
+        "the slab under the slider is not sliding"
+    );
+}
+
+/// Item 8: the factor of safety is bit-identical for one and two threads (a fixed trial
+/// schedule, threads used inside it).
+#[test]
+fn the_factor_of_safety_does_not_depend_on_the_thread_count() {
+    let (v, _) = super::fos::cohesive_slab_fos_scene();
+    let one = run_value(&v, Some(1));
+    let two = run_value(&v, Some(2));
+    let (f1, f2) = (one.fos.as_ref().unwrap(), two.fos.as_ref().unwrap());
+    println!(
+        "factor {} / {}, {} trials",
+        f1.factor,
+        f2.factor,
+        f1.trials.len()
+    );
+    assert_eq!(f1.factor.to_bits(), f2.factor.to_bits());
+    assert_eq!(f1.bracket, f2.bracket);
+    let factors = |f: &slopedem_solver::result::FosReport| -> Vec<u64> {
+        f.trials.iter().map(|t| t.factor.to_bits()).collect()
+    };
+    assert_eq!(factors(f1), factors(f2), "the same trial list");
+    assert_eq!(one.blocks, two.blocks);
+}
+
+/// Item 9: `relative_change` (seed eq. 25) stops a block in free flight at constant speed,
+/// whose Ek does not change, but that motion is not rest: the outcome is not `stable`.
+#[test]
+fn relative_change_does_not_call_steady_motion_stable() {
+    let v = json!({
+        "version": 1,
+        "label": "free flight",
+        "gravity": [0.0, 0.0, 0.0],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": 30.0}},
+        "blocks": [
+            {"id": "base", "material": "rock", "fixed": true,
+             "box": {"center": [0, 0, -0.5], "size": [4, 4, 1]}},
+            {"id": "flyer", "material": "rock", "velocity": [1.0, 0.0, 0.0],
+             "box": {"center": [0, 0, 5.0], "size": [1, 1, 1]}}
+        ],
+        "control": {"duration": 1.0, "dt": 1e-3, "record_every": 10,
+                    "stop": {"mode": "relative_change", "epsilon": 1e-4, "min_steps": 50}}
+    });
+    let r = run_value(&v, None);
+    println!("{:?}: {}", r.outcome, r.stop_reason);
+    assert_ne!(r.outcome, Outcome::Stable);
+    assert!(r.stop_reason.contains("steady motion"), "{}", r.stop_reason);
+    // A block that really comes to rest is still `stable` under the same rule.
+    let mut rest = v.clone();
+    rest["blocks"][1]["velocity"] = json!([0.0, 0.0, 0.0]);
+    let r = run_value(&rest, None);
+    assert_eq!(r.outcome, Outcome::Stable, "{}", r.stop_reason);
+}
+
+/// Item 7: `nonsliding_energy` stops as `sliding` only when the flags hold over
+/// [`CONFIRM_RECORDS`] consecutive records, so a stuck block flagged at a single record
+/// (its LPs slipping for a moment while gravity comes on, started at rest) is not reported
+/// sliding; a real slider still is.
+#[test]
+fn nonsliding_energy_needs_the_flags_to_hold_over_several_records() {
+    use slopedem_solver::analysis::stop::CONFIRM_RECORDS;
+    assert!(CONFIRM_RECORDS >= 2);
+    // The undamped stuck cube on 30°, φ 35° started at rest rocks on its four LPs, and
+    // its LPs slip for moments (the ringing of issue 13).
+    let mut stuck = incline(30.0, 35.0, 1.0, 1.0, 1e10, 5e9);
+    stuck["control"]["stop"] =
+        json!({"mode": "nonsliding_energy", "tolerance": 1e-3, "min_steps": 20});
+    stuck["control"]["record_every"] = json!(1);
+    stuck["control"]["damping"] = json!({"mass": 0.3});
+    let r = run_value(&stuck, None);
+    // Records at which it was flagged, and the longest run of consecutive flagged records.
+    let (mut run, mut longest) = (0u32, 0u32);
+    for e in &r.energy {
+        run = if e.sliding_blocks > 0 { run + 1 } else { 0 };
+        longest = longest.max(run);
+    }
+    println!(
+        "{:?}: {} (longest flagged run {longest} records)",
+        r.outcome, r.stop_reason
+    );
+    if r.outcome == Outcome::Sliding {
+        assert!(
+            longest >= CONFIRM_RECORDS,
+            "stopped on a flag that did not hold"
+        );
+    }
+    // The stop record and the two before it all had the block flagged when sliding.
+    let slide = incline(30.0, 20.0, 1.0, 1.0, 1e10, 5e9);
+    let mut s = slide.clone();
+    s["control"]["stop"] = json!({"mode": "nonsliding_energy", "tolerance": 1e-3, "min_steps": 20});
+    s["control"]["record_every"] = json!(1);
+    let r = run_value(&s, None);
+    assert_eq!(r.outcome, Outcome::Sliding, "{}", r.stop_reason);
+    let n = r.energy.len();
+    let last = &r.energy[n - CONFIRM_RECORDS as usize..];
+    assert!(last.iter().all(|e| e.sliding_blocks == 1), "{last:?}");
+}

@@ -21,7 +21,7 @@ use std::ops::ControlFlow;
 use std::time::Instant;
 
 /// How blocks are flagged sliding (reported in `diagnostics.settings.sliding_rule`).
-pub const SLIDING_RULE: &str = "a free block is flagged sliding at a record step when, on at least one of its contact faces, every loaded lumped point (closed, |normal gap| > 1e-9·sqrt(face area)) is at its Mohr-Coulomb limit and at least one is loaded; flags are re-evaluated at every record step";
+pub const SLIDING_RULE: &str = "a free block is flagged sliding at a record step when, on at least one of its contact faces, every loaded lumped point (closed, |normal gap| above the contact's round-off floor) is at its Mohr-Coulomb limit, at least one is loaded, and the block's centroid moves at least half the slip speed of that face (the slider, not the block it slides on; neither while they do not move relative to each other); flags are re-evaluated at every record step";
 
 /// Everything a finished dynamic run knows, for building results (also used by the FoS driver).
 pub struct Run {

@@ -26,6 +26,11 @@ use crate::scene::{FosSpec, Scene, StopMode};
 use rayon::prelude::*;
 use std::time::Instant;
 
+/// Interior factors each round of the search evaluates (in parallel, as far as the pool
+/// has threads): fixed, so the search does not depend on the thread count. Each round
+/// narrows the bracket 4-fold.
+pub const FOS_ROUND_WIDTH: usize = 3;
+
 /// Mass damping used by the search when the scene has none (dynamic relaxation needs some).
 pub const FOS_DEFAULT_MASS_DAMPING: f64 = 0.5;
 
@@ -260,7 +265,7 @@ struct Search {
 }
 
 /// Stage 3: brackets the factor between `fos.min` and `fos.max` and narrows the bracket, each
-/// round evaluating as many interior factors as the pool has threads, in parallel.
+/// round evaluating [`FOS_ROUND_WIDTH`] interior factors in parallel.
 fn search(
     trials: &Trials,
     scene: &Scene,
@@ -269,7 +274,9 @@ fn search(
     observer: &mut dyn Observer,
     warnings: &mut Vec<String>,
 ) -> Result<Search, RunError> {
-    let width = rayon::current_num_threads().max(1);
+    // A fixed schedule (not the pool's width), so trials, brackets and the factor are the
+    // same for any thread count; the round's trials run in parallel.
+    let width = FOS_ROUND_WIDTH;
     let mut s = Search::new(spec);
     let mut next_index = 1u32;
     // Round 0 evaluates the two ends; later rounds `width` interior points.

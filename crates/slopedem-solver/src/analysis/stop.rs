@@ -96,7 +96,14 @@ pub trait StopRule {
 pub struct SceneStop {
     stop: Stop,
     previous_kinetic: Option<f64>,
+    /// Consecutive records at which the criterion held, with the flagged count of the first.
+    held: Option<(u32, u32)>,
 }
+
+/// Consecutive records at which `nonsliding_energy` must hold, with the same number of
+/// blocks flagged, before it stops the run: a block whose lumped points slip for one record
+/// while the load comes on is not a sliding block (issue 12 item 7).
+pub const CONFIRM_RECORDS: u32 = 3;
 
 impl SceneStop {
     /// The rule of `control.stop`.
@@ -104,6 +111,7 @@ impl SceneStop {
         SceneStop {
             stop,
             previous_kinetic: None,
+            held: None,
         }
     }
 
@@ -136,10 +144,22 @@ impl SceneStop {
                 self.stop.epsilon
             ),
         };
+        let moving = self.stop.mode == StopMode::RelativeChange && ek_moving(r, peak, &self.stop);
         let (outcome, stop_reason) = if count > 0 {
             (
                 Outcome::Sliding,
                 format!("{what}; {count} block(s) flagged sliding"),
+            )
+        } else if moving {
+            // Seed eq. 25 stops when Ek no longer changes: a block in free flight at constant
+            // speed meets it, but motion is not rest (issue 12 item 9).
+            (
+                Outcome::Unconverged,
+                format!(
+                    "{what}, but the blocks are in steady motion, not at rest (Ek {:.3e} J is {:.1e} x its peak)",
+                    r.kinetic,
+                    r.kinetic / peak.max(f64::MIN_POSITIVE)
+                ),
             )
         } else {
             (Outcome::Stable, what)
@@ -162,7 +182,19 @@ impl StopRule for SceneStop {
         peak: f64,
         last: bool,
     ) -> Option<RunEnd> {
-        let end = (r.step >= self.stop.min_steps && !last && self.met(r, peak))
+        let met = r.step >= self.stop.min_steps && !last && self.met(r, peak);
+        self.held = match (met, self.held) {
+            (false, _) => None,
+            (true, Some((n, count))) if count == r.sliding_blocks => Some((n + 1, count)),
+            (true, _) => Some((1, r.sliding_blocks)),
+        };
+        let needed = match self.stop.mode {
+            StopMode::NonslidingEnergy => CONFIRM_RECORDS,
+            _ => 1,
+        };
+        let end = self
+            .held
+            .is_some_and(|(n, _)| n >= needed)
             .then(|| self.end(r, peak));
         self.previous_kinetic = Some(r.kinetic);
         end
@@ -181,6 +213,11 @@ impl StopRule for SceneStop {
     fn can_stop(&self) -> bool {
         self.stop.mode != StopMode::None
     }
+}
+
+/// Whether the blocks still move at a record: Ek above `stop.tolerance` × its peak.
+fn ek_moving(r: &EnergyRecord, peak: f64, stop: &Stop) -> bool {
+    r.kinetic > stop.tolerance * peak
 }
 
 /// The stop rule of a strength-reduction trial: stable when the kinetic energy falls below

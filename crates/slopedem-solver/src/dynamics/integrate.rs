@@ -103,7 +103,8 @@ pub(crate) fn block_pass<const ROT: bool, T: BlockTerm>(
                     }
                 }
                 if mode.track {
-                    slide |= c.slipping[ci] != 0;
+                    // Bit 0 flags the contact's a, bit 1 its b (kernel `slip_sides`).
+                    slide |= c.slipping[ci] & (1 + (e & 1) as u8) != 0;
                 }
             }
             if mode.track {

@@ -407,11 +407,30 @@ macro_rules! chunk_body {
             }
             dissipated[o] += sums.diss;
             if TRACK {
-                slipping[o] = (sums.loaded > 0 && sums.slipping == sums.loaded) as u8;
+                slipping[o] = if sums.loaded > 0 && sums.slipping == sums.loaded {
+                    slip_sides(g.va, g.vb)
+                } else {
+                    0
+                };
                 elastic[o] = sums.elastic;
             }
         }
     }};
+}
+
+/// Which blocks a contact at its strength limit flags sliding (bit 0: a, bit 1: b): each
+/// one whose centroid moves at least half the slip speed |va − vb|, so a block resting under
+/// a slider is not flagged and the slider is; none while the two do not move relative to
+/// each other (a face at its limit with no motion yet: nothing slides). A fixed block is
+/// never flagged by the block pass.
+#[inline(always)]
+fn slip_sides(va: [f64; 3], vb: [f64; 3]) -> u8 {
+    let d = sub(va, vb);
+    let quarter = 0.25 * dot(d, d);
+    if quarter.is_nan() || quarter <= 0.0 {
+        return 0;
+    }
+    (dot(va, va) >= quarter) as u8 | (((dot(vb, vb) >= quarter) as u8) << 1)
 }
 
 /// One parallel task on portable lanes.

@@ -89,8 +89,10 @@ pub struct Contacts {
     pub moment_a: Vec<[f64; 3]>,
     /// Output: moment on b about b's centroid, N·m.
     pub moment_b: Vec<[f64; 3]>,
-    /// Output on tracking steps: 1 when every loaded LP of the face is at its Mohr–Coulomb
-    /// limit and at least one is loaded (the face is slipping).
+    /// Output on tracking steps, nonzero when every loaded LP of the face is at its
+    /// Mohr–Coulomb limit and at least one is loaded (the face is slipping): bit 0 flags
+    /// block a, bit 1 block b, each when it moves at least half the slip speed (the slider,
+    /// not the block it slides on; neither without relative motion).
     pub slipping: Vec<u8>,
     /// Joint index of each contact (into the model's joint names).
     pub joint: Vec<u32>,

@@ -205,13 +205,31 @@ fn search(
         // open or slipping, are relieved of their accelerating force.
         relief = Relief::none();
         let mut imb = settle_round(
-            model, loads, opts, shift, w, mode, &prep, &relief, eq, &mut budget,
+            model,
+            loads,
+            opts,
+            shift,
+            w,
+            mode,
+            &prep,
+            &relief,
+            eq,
+            &mut budget,
         )?;
         if !(imb <= ADMISSIBLE_BALANCE) {
             relief = Relief::new(model, &prep.sys, mode);
             if !relief.free.is_empty() {
                 imb = settle_round(
-                    model, loads, opts, shift, w, mode, &prep, &relief, eq, &mut budget,
+                    model,
+                    loads,
+                    opts,
+                    shift,
+                    w,
+                    mode,
+                    &prep,
+                    &relief,
+                    eq,
+                    &mut budget,
                 )?;
             }
         }
