@@ -379,7 +379,7 @@ fn relative_change_does_not_call_steady_motion_stable() {
 #[test]
 fn nonsliding_energy_needs_the_flags_to_hold_over_several_records() {
     use slopedem_solver::analysis::stop::CONFIRM_RECORDS;
-    assert!(CONFIRM_RECORDS >= 2);
+    const { assert!(CONFIRM_RECORDS >= 2) };
     // The undamped stuck cube on 30°, φ 35° started at rest rocks on its four LPs, and
     // its LPs slip for moments (the ringing of issue 13).
     let mut stuck = incline(30.0, 35.0, 1.0, 1.0, 1e10, 5e9);
