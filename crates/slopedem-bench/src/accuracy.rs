@@ -239,6 +239,8 @@ pub const CASES: &[CaseInfo] = &[
     CaseInfo { name: "sliding_frictionless", title: "1 m cube on 30°, φ 0: displacement after 0.5 s", formula: "x = ½·g·sin θ·t²", expect: Expect::Exact, exact_case: true },
     CaseInfo { name: "sliding_cohesion", title: "2×2×0.5 m slab on 30°, φ 20°, c = t sized for a peak capacity of 0.8× the drive: fails at once, then slides on residual friction", formula: "x = ½·g·(sin θ − tan φ·cos θ)·t²", expect: Expect::Plateau, exact_case: true },
     CaseInfo { name: "itasca_sliding", title: "3DEC block (ρ 2000, kn = ks = 1e7, g 10, 10×10×5 m) on 40°, φ 20°, contact damping 0.2: displacement after 1 s. Not a 1% case: with joints this soft the start-up (the springs loading over ~0.1 s while the block already moves) adds a velocity offset that a rigid block does not have", formula: "x = ½·g·(sin θ − tan φ·cos θ)·t²", expect: Expect::Plateau, exact_case: false },
+    CaseInfo { name: "sliding_friction_equilibrium", title: "the 1 m cube on 30°, φ 20°, kn 1e10, started from the static equilibrium (control.initial): displacement after 0.5 s", formula: "x = ½·g·(sin θ − tan φ·cos θ)·t²", expect: Expect::Exact, exact_case: true },
+    CaseInfo { name: "itasca_sliding_equilibrium", title: "the 3DEC block (kn = ks = 1e7) started from the static equilibrium: displacement after 1 s; the at-rest start-up offset is gone, what remains (0.1%) is the 10 m block rocking on its four LPs as it starts to slide", formula: "x = ½·g·(sin θ − tan φ·cos θ)·t²", expect: Expect::Plateau, exact_case: true },
     CaseInfo { name: "itasca_sliding_accel", title: "same block: sliding acceleration once the start-up is over, (v(2 s) − v(1 s))/1 s", formula: "a = g·(sin θ − tan φ·cos θ)", expect: Expect::Exact, exact_case: true },
     CaseInfo { name: "vertical_period", title: "1×1.5×2 m block bonded to its joint (g = 0): vertical period", formula: "T = 2π/ω, ω² eigenvalue of M⁻¹·K, K = Σ Jᵀ·k·J over the 4 LPs", expect: Expect::Order(2.0), exact_case: true },
     CaseInfo { name: "sway_rocking_x_low", title: "same block: lower sway–rocking frequency in the x–z plane", formula: "f = ω/2π from the 6×6 eigenproblem", expect: Expect::Order(2.0), exact_case: true },
@@ -249,6 +251,7 @@ pub const CASES: &[CaseInfo] = &[
     CaseInfo { name: "log_decrement", title: "same block, mass damping ζ = 0.05: log decrement of the vertical mode", formula: "δ = 2π·ζ/sqrt(1 − ζ²)", expect: Expect::Order(2.0), exact_case: true },
     CaseInfo { name: "log_decrement_contact", title: "same block, contact damping ζc = 0.05 (4 LPs, the reduced mass shared by area): log decrement of the vertical mode against the contract's \"a block vibrating on its joint then decays as exp(−ζ·ω·t)\". The dashpots act on the half-step velocity (lagged, explicit), so the error is first order in dt", formula: "δ = 2π·ζc/sqrt(1 − ζc²)", expect: Expect::Order(1.0), exact_case: true },
     CaseInfo { name: "stack_settlement", title: "column of 20 unit cubes on a base under gravity (kn 1e10, mass damping 0.05): settlement of every block", formula: "u_k = Σ_{j ≤ k} (N − j)·W/(kn·A)", expect: Expect::Plateau, exact_case: true },
+    CaseInfo { name: "stack_settlement_equilibrium", title: "the same column started from the static equilibrium, undamped for 0.2 s: settlement of every block (equilibrium plus motion since)", formula: "u_k = Σ_{j ≤ k} (N − j)·W/(kn·A)", expect: Expect::Exact, exact_case: true },
     CaseInfo { name: "stack_stress", title: "same column: normal stress in every joint", formula: "σ_j = (N − j)·ρ·g·L", expect: Expect::Plateau, exact_case: true },
     CaseInfo { name: "travel_time", title: "column of 60 bonded unit cubes, g = 0: compression pulse (initial velocity of the top block) from block 1 to block 21", formula: "t = L·N/c, c = sqrt(kn·L/ρ), N = 20", expect: Expect::Exact, exact_case: true },
     CaseInfo { name: "bounce_rebound", title: "1 m cube dropped from about 10 mm onto its base, undamped: rebound height, mean relative error over 8 drop heights that put the first contact at 8 evenly spaced phases within a step", formula: "h = drop height (energy conservation)", expect: Expect::Order(2.0), exact_case: true },
@@ -362,6 +365,22 @@ pub fn sliding(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
             control: json!({"duration": 1.0, "dt_factor": f, "record_every": 100, "damping": {"contact": 0.2}}),
             ..Default::default()
         };
+        // The same two sliding blocks started from the static equilibrium (issue 13): no
+        // start-up transient, so the soft block slides as a rigid one from t = 0.
+        let mut friction_eq = base(20.0);
+        friction_eq.control["initial"] = json!("equilibrium");
+        cases.push((
+            "sliding_friction_equilibrium",
+            friction_eq.value(),
+            sliding_accel(g, 30.0, 20.0),
+        ));
+        let mut itasca_eq = itasca.clone();
+        itasca_eq.control["initial"] = json!("equilibrium");
+        cases.push((
+            "itasca_sliding_equilibrium",
+            itasca_eq.value(),
+            sliding_accel(10.0, 40.0, 20.0),
+        ));
         let mut itasca2 = itasca.clone();
         itasca2.control["duration"] = json!(2.0);
         cases.push((
@@ -725,6 +744,42 @@ pub fn column(cfg: &AccuracyConfig) -> anyhow::Result<Vec<Record>> {
             lps,
             wall,
             dt,
+        ));
+
+        // The same column started from the static equilibrium, undamped for 0.2 s: the
+        // settlement (equilibrium plus what follows) with no ringing to damp out.
+        let v = column_value(
+            STACK_N,
+            g,
+            json!({"kn": kn, "ks": kn / 2.0, "friction_deg": 30.0}),
+            json!({"duration": 0.2, "dt_factor": f, "record_every": 100, "initial": "equilibrium"}),
+            0.0,
+        );
+        let (r, wall) = run_value(&v)?;
+        let mut worst = (0.0f64, 0.0, 1.0);
+        for k in 0..STACK_N {
+            let b = block(&r, &format!("s{k}"))?;
+            let u0 = b.initial_displacement.context("initial displacement")?;
+            let u = u0[2] + b.displacement[2];
+            let exact: f64 = -(0..=k)
+                .map(|j| (STACK_N - j) as f64 * w / (kn * area))
+                .sum::<f64>();
+            let e = ((u - exact) / exact).abs();
+            if e >= worst.0 {
+                worst = (e, u, exact);
+            }
+        }
+        sink.push(record(
+            "stack_settlement_equilibrium",
+            f,
+            0,
+            worst.1,
+            worst.2,
+            "settlement of the worst block, m",
+            r.steps,
+            r.diagnostics.lumped_points,
+            wall,
+            r.dt,
         ));
 
         // Travel time: a compression pulse from the top block down a bonded column.
