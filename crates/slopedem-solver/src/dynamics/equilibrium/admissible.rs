@@ -36,6 +36,10 @@ use std::time::Instant;
 const ADMISSIBLE_BALANCE: f64 = 1e-7;
 /// Corrections per round of the admissible search at most.
 const ADMISSIBLE_CORRECTIONS: usize = 200;
+/// The force, relative to the largest block load, below which a lumped point's excess over
+/// its strength counts as the solve's residual, not as a demand (the linear solve is accurate
+/// to ~1e-12 of the load; an LP's force to a few orders less).
+const FORCE_RESOLUTION: f64 = 1e-9;
 /// PCG iterations the search may spend, in multiples of the linear solve's (plus 50).
 const PCG_BUDGET: usize = 4;
 /// Rounds of mode changes before the search gives up.
@@ -160,7 +164,7 @@ fn search(
     // costs at most about that many linear solves (deterministically: a count, not a clock).
     let mut budget = PCG_BUDGET * (eq.iterations + 50);
     for round in 0..MAX_ROUNDS {
-        let changed = classify(model, mode, shift, rule);
+        let changed = classify(model, mode, shift, rule, FORCE_RESOLUTION * w);
         if changed == 0 {
             let mut sys = System::new(model);
             sys.mode = mode.to_vec();
@@ -390,7 +394,13 @@ fn set_shear(m: &mut Model, l: usize, s: [f64; 3]) {
 
 /// Opens, closes and slips the LPs of the module docs at the model's state (returning
 /// slipping LPs' shear to their limit); the number of LPs whose mode changed.
-fn classify(m: &mut Model, mode: &mut [u8], shift: &[f64], rule: StrengthRule) -> usize {
+fn classify(
+    m: &mut Model,
+    mode: &mut [u8],
+    shift: &[f64],
+    rule: StrengthRule,
+    resolution: f64,
+) -> usize {
     let nf = m.blocks.n_free;
     let mut changed = 0;
     for c in 0..m.n_contacts() {
@@ -404,7 +414,9 @@ fn classify(m: &mut Model, mode: &mut [u8], shift: &[f64], rule: StrengthRule) -
                 continue;
             }
             let f = lp_force(m, c, l, shift);
-            let tol = floor * m.lps.area[l];
+            // Forces within the solve's resolution of a limit do not change a mode: side
+            // faces of a grid of cubes carry no force but the solver's residual.
+            let tol = (floor * m.lps.area[l]).max(resolution);
             if mode[l] == OPEN {
                 if f.fn_ > tol {
                     mode[l] = BONDED;
@@ -420,7 +432,7 @@ fn classify(m: &mut Model, mode: &mut [u8], shift: &[f64], rule: StrengthRule) -
                 continue;
             }
             let mag = len3(f.shear);
-            if mag > f.limit * (1.0 + 1e-9) && mag > 0.0 {
+            if mag > f.limit * (1.0 + 1e-9) + tol {
                 if mode[l] == BONDED {
                     mode[l] = SLIP;
                     changed += 1;
