@@ -9,6 +9,7 @@ pub mod grid;
 pub mod harness;
 pub mod slope;
 pub mod stability;
+pub mod verdicts;
 
 /// The benchmarks.
 #[derive(Debug, Clone, clap::Subcommand)]
@@ -58,6 +59,18 @@ pub struct StabilityArgs {
     /// A reduced run (few steps, no bisection).
     #[arg(long)]
     pub quick: bool,
+    /// Run only the verdict sweep (issue 12) and write it to `<out-dir>/stability-verdicts.md`.
+    #[arg(long)]
+    pub verdicts: bool,
+    /// With `--verdicts`: only these cases (comma-separated; default all).
+    #[arg(long, value_delimiter = ',')]
+    pub cases: Vec<String>,
+    /// With `--verdicts`: only these kn values (comma-separated; default 1e6..1e15).
+    #[arg(long, value_delimiter = ',')]
+    pub kn: Vec<f64>,
+    /// With `--verdicts`: only these block sizes, m (comma-separated; default 0.1,1,10,100).
+    #[arg(long, value_delimiter = ',')]
+    pub sizes: Vec<f64>,
 }
 
 /// `slopedem bench grid` arguments.

@@ -822,6 +822,31 @@ pub fn markdown(rep: &StabilityReport) -> String {
 
 /// `slopedem bench stability`.
 pub fn bench_stability(args: &super::StabilityArgs) -> anyhow::Result<()> {
+    if args.verdicts {
+        let t0 = Instant::now();
+        let kn: Vec<f64> = if args.kn.is_empty() {
+            super::verdicts::KN.to_vec()
+        } else {
+            args.kn.clone()
+        };
+        let sizes: Vec<f64> = if args.sizes.is_empty() {
+            super::verdicts::SIZES.to_vec()
+        } else {
+            args.sizes.clone()
+        };
+        let cases: Vec<&str> = args.cases.iter().map(String::as_str).collect();
+        let cells = super::verdicts::sweep(&kn, &sizes, &cases)?;
+        std::fs::create_dir_all(&args.out_dir)?;
+        let md = args.out_dir.join("stability-verdicts.md");
+        let wall = t0.elapsed().as_secs_f64();
+        std::fs::write(&md, super::verdicts::markdown(&cells, wall))
+            .with_context(|| format!("writing {}", md.display()))?;
+        let right = cells.iter().filter(|c| c.right).count();
+        print_line(
+            &json!({"bench": "stability-verdicts", "cells": cells.len(), "right": right, "wall_seconds": wall, "cores": cores(), "markdown": md}),
+        );
+        return Ok(());
+    }
     let mut cfg = if args.quick {
         StabilityConfig::reduced()
     } else {
