@@ -415,3 +415,35 @@ fn nonsliding_energy_needs_the_flags_to_hold_over_several_records() {
     let last = &r.energy[n - CONFIRM_RECORDS as usize..];
     assert!(last.iter().all(|e| e.sliding_blocks == 1), "{last:?}");
 }
+
+/// Where a cell cannot be right, the result says so: joints so soft that a block settles
+/// more than 1% of its size under its own weight (m·g/Σ kn·A) are outside the
+/// small-displacement contact model (faces fixed at set-up), whatever the block size.
+#[test]
+fn joints_too_soft_for_the_contact_model_are_warned_at_every_size() {
+    for size in [0.1, 1.0, 100.0] {
+        for (kn, warned) in [(1e6, true), (1e10, false)] {
+            // m·g/(kn·A) / L = ρ·g/kn: 2.6% at kn 1e6, 2.6e-6 at kn 1e10, for any L.
+            let ratio = RHO * G / kn;
+            assert_eq!(ratio > 0.01, warned);
+            let mut v = incline(0.0, 30.0, size, size, kn, kn / 2.0);
+            v["blocks"][0]["box"]["size"] = json!([40.0 * size, 4.0 * size, 1.0]);
+            v["control"]["duration"] = json!(0.01 * size.sqrt());
+            let r = run_value(&v, None);
+            let w = r
+                .diagnostics
+                .warnings
+                .iter()
+                .find(|w| w.contains("joints too soft"));
+            assert_eq!(
+                w.is_some(),
+                warned,
+                "kn {kn:e}, L {size}: {:?}",
+                r.diagnostics.warnings
+            );
+            if let Some(w) = w {
+                assert!(w.contains(&format!("{:.1}%", 100.0 * ratio)), "{w}");
+            }
+        }
+    }
+}

@@ -97,7 +97,9 @@ fn warnings_of(r: &slopedem_solver::result::ResultDoc) -> Vec<String> {
         .collect()
 }
 
-fn b1(r: &slopedem_solver::result::ResultDoc) -> anyhow::Result<&slopedem_solver::result::BlockResult> {
+fn b1(
+    r: &slopedem_solver::result::ResultDoc,
+) -> anyhow::Result<&slopedem_solver::result::BlockResult> {
     super::harness::block(r, "b1")
 }
 
@@ -148,7 +150,17 @@ fn sliding(kn: f64, l: f64) -> anyhow::Result<Cell> {
     let x = b.displacement[0];
     let ok = b.sliding && ((x - exact) / exact).abs() < 0.01;
     let verdict = format!("{}, flagged {}", r.outcome.as_str(), b.sliding);
-    Ok(cell("sliding", kn, l, verdict, ok, Some(x), Some(exact), &r, wall))
+    Ok(cell(
+        "sliding",
+        kn,
+        l,
+        verdict,
+        ok,
+        Some(x),
+        Some(exact),
+        &r,
+        wall,
+    ))
 }
 
 fn sticking(kn: f64, l: f64) -> anyhow::Result<Cell> {
@@ -163,7 +175,11 @@ fn sticking(kn: f64, l: f64) -> anyhow::Result<Cell> {
     let b = b1(&r)?;
     let d = b.displacement.iter().map(|x| x * x).sum::<f64>().sqrt();
     let ok = !b.sliding && b.first_sliding_step.is_none() && d < 1e-6 * l;
-    let verdict = format!("moved {:.1e}·L, flagged {}", d / l, b.first_sliding_step.is_some());
+    let verdict = format!(
+        "moved {:.1e}·L, flagged {}",
+        d / l,
+        b.first_sliding_step.is_some()
+    );
     Ok(cell("sticking", kn, l, verdict, ok, None, None, &r, wall))
 }
 
@@ -219,7 +235,17 @@ fn planar_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
     let (r, wall) = run_value(&v)?;
     let f = r.fos.as_ref().map_or(f64::NAN, |f| f.factor);
     let ok = ((f - le) / le).abs() < 0.01;
-    Ok(cell("planar_fos", kn, l, format!("F = {f:.3}"), ok, Some(f), Some(le), &r, wall))
+    Ok(cell(
+        "planar_fos",
+        kn,
+        l,
+        format!("F = {f:.3}"),
+        ok,
+        Some(f),
+        Some(le),
+        &r,
+        wall,
+    ))
 }
 
 fn stack_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
@@ -245,7 +271,17 @@ fn stack_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
         Some(f) => format!("F = {:.3}", f.factor),
         None => "no fos".into(),
     };
-    Ok(cell("stack_fos", kn, l, verdict, ok, f.map(|f| f.factor), Some(max), &r, wall))
+    Ok(cell(
+        "stack_fos",
+        kn,
+        l,
+        verdict,
+        ok,
+        f.map(|f| f.factor),
+        Some(max),
+        &r,
+        wall,
+    ))
 }
 
 fn hanging_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
@@ -275,7 +311,17 @@ fn hanging_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
     let (r, wall) = run_value(&v)?;
     let f = r.fos.as_ref().map_or(f64::NAN, |f| f.factor);
     let ok = ((f - exact) / exact).abs() < 0.01;
-    Ok(cell("hanging_fos", kn, l, format!("F = {f:.3}"), ok, Some(f), Some(exact), &r, wall))
+    Ok(cell(
+        "hanging_fos",
+        kn,
+        l,
+        format!("F = {f:.3}"),
+        ok,
+        Some(f),
+        Some(exact),
+        &r,
+        wall,
+    ))
 }
 
 /// The cases, in report order.
@@ -334,7 +380,10 @@ pub fn markdown(cells: &[Cell], wall: f64) -> String {
         wall,
         std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
     );
-    let _ = writeln!(s, "| case | kn | L, m | verdict | right | value | exact | error | steps | wall, s |");
+    let _ = writeln!(
+        s,
+        "| case | kn | L, m | verdict | right | value | exact | error | steps | wall, s |"
+    );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
     for c in cells {
         let right = match (c.right, c.warnings.is_empty()) {

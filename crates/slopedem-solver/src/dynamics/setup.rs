@@ -124,6 +124,15 @@ pub fn build_model(
     let mut blocks = blocks;
     (blocks.gather_start, blocks.gather) = gather_lists(&contacts, blocks.n_free);
     unused_joint_warnings(scene, &joint_names, &joint_contacts, nc, &mut warnings);
+    soft_joint_warning(
+        &blocks,
+        &contacts,
+        &lps,
+        scene.gravity,
+        &ids,
+        &order.order,
+        &mut warnings,
+    );
     crate::memory::memtrace("gather lists built");
 
     let zc = scene.control.damping.contact;
@@ -673,6 +682,56 @@ fn support_warnings(
                 ids[s], ids[other]
             ));
         }
+    }
+}
+
+/// Elastic displacement under a block's own weight, as a share of its size, above which the
+/// small-displacement contact model (faces fixed at set-up) no longer describes the scene.
+pub const SOFT_JOINT_STRAIN: f64 = 1e-2;
+
+/// Warns when the joints are so soft that a free block's elastic displacement under its own
+/// weight, m·|g|/Σ kn·Ai over its contacts, exceeds [`SOFT_JOINT_STRAIN`] of its size
+/// (sqrt(2·tr I/m)): the contact faces are fixed at set-up, so such a scene's rotations and
+/// verdicts cannot be trusted (issue 12: a cell that cannot be right says so).
+fn soft_joint_warning(
+    blocks: &BlockState,
+    contacts: &Contacts,
+    lps: &LumpedPoints,
+    gravity: [f64; 3],
+    ids: &[String],
+    scene_of: &[usize],
+    warnings: &mut Vec<String>,
+) {
+    let g = v3::dot(gravity, gravity).sqrt();
+    if g == 0.0 {
+        return;
+    }
+    let mut stiffness = vec![0.0; blocks.n_free];
+    for c in 0..contacts.a.len() {
+        let k: f64 = lps.area[contacts.lp_start[c] as usize..contacts.lp_start[c + 1] as usize]
+            .iter()
+            .sum::<f64>()
+            * contacts.kn[c];
+        for s in [contacts.a[c] as usize, contacts.b[c] as usize] {
+            if s < blocks.n_free {
+                stiffness[s] += k;
+            }
+        }
+    }
+    let worst = (0..blocks.n_free)
+        .filter(|&i| stiffness[i] > 0.0)
+        .map(|i| {
+            let size = (2.0 * blocks.inertia[i].iter().sum::<f64>() / blocks.mass[i]).sqrt();
+            (blocks.mass[i] * g / stiffness[i] / size, i)
+        })
+        .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+    if worst.0 > SOFT_JOINT_STRAIN {
+        warnings.push(format!(
+            "joints too soft for the small-displacement contact model: block \"{}\" settles {:.1}% of its size under its own weight (m·g/Σ kn·A); contact faces are fixed at set-up, so rotations and verdicts of this scene cannot be trusted above {}%",
+            ids[scene_of[worst.1]],
+            100.0 * worst.0,
+            100.0 * SOFT_JOINT_STRAIN
+        ));
     }
 }
 
