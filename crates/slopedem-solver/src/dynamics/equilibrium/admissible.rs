@@ -135,7 +135,6 @@ pub fn settle_admissible(
     let mut sys = System::new(model);
     sys.mode = mode;
     eq.elastic_energy = sys.elastic_energy(model, &shift);
-    sys = System::new(model);
     for &i in &sys.block {
         let i = i as usize;
         eq.displacement[i] = sub(model.blocks.pos[i], given.0[i]);
@@ -236,14 +235,6 @@ fn search(
                     &mut budget,
                 )?;
             }
-        }
-        if std::env::var_os("SLOPEDEM_DEBUG_ADMISSIBLE").is_some() {
-            eprintln!(
-                "admissible round {round}: changed {changed}, imbalance {imb:e}, open {}, slip {}, sliding {}",
-                mode.iter().filter(|&&m| m == OPEN).count(),
-                mode.iter().filter(|&&m| m == SLIP).count(),
-                relief.free.len()
-            );
         }
         if !(imb <= ADMISSIBLE_BALANCE) {
             return Err(format!(
