@@ -71,6 +71,10 @@ pub struct StabilityArgs {
     /// With `--verdicts`: only these block sizes, m (comma-separated; default 0.1,1,10,100).
     #[arg(long, value_delimiter = ',')]
     pub sizes: Vec<f64>,
+    /// With `--verdicts`: run nothing, write the report from the JSON lines of earlier runs
+    /// (a later line for the same case, kn and size replaces an earlier one).
+    #[arg(long)]
+    pub from_jsonl: Vec<std::path::PathBuf>,
 }
 
 /// `slopedem bench grid` arguments.

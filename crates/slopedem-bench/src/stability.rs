@@ -835,11 +835,15 @@ pub fn bench_stability(args: &super::StabilityArgs) -> anyhow::Result<()> {
             args.sizes.clone()
         };
         let cases: Vec<&str> = args.cases.iter().map(String::as_str).collect();
-        let cells = super::verdicts::sweep(&kn, &sizes, &cases)?;
+        let cells = if args.from_jsonl.is_empty() {
+            super::verdicts::sweep(&kn, &sizes, &cases)?
+        } else {
+            super::verdicts::read_cells(&args.from_jsonl)?
+        };
         std::fs::create_dir_all(&args.out_dir)?;
         let md = args.out_dir.join("stability-verdicts.md");
         let wall = t0.elapsed().as_secs_f64();
-        std::fs::write(&md, super::verdicts::markdown(&cells, wall))
+        std::fs::write(&md, super::verdicts::markdown(&cells))
             .with_context(|| format!("writing {}", md.display()))?;
         let right = cells.iter().filter(|c| c.right).count();
         print_line(
