@@ -337,8 +337,11 @@ fn hanging_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
     ))
 }
 
+/// One case: its cell at (kn, size).
+pub type CaseFn = fn(f64, f64) -> anyhow::Result<Cell>;
+
 /// The cases, in report order.
-pub const CASES: &[(&str, fn(f64, f64) -> anyhow::Result<Cell>)] = &[
+pub const CASES: &[(&str, CaseFn)] = &[
     ("sliding", sliding),
     ("sticking", sticking),
     ("toppling", toppling),
