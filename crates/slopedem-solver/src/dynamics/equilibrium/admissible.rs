@@ -23,12 +23,12 @@
 
 use super::super::model::Model;
 use super::apply::{balance, gap_shift, imbalance};
-use super::system::{arms, frame, System, BONDED, OPEN, SLIP};
+use super::system::{ContactState, System, BONDED, OPEN, SLIP};
 use super::{
     len3, max_displacement, Equilibrium, EquilibriumError, EquilibriumOptions, Prepared,
     StaticLoads,
 };
-use crate::dynamics::v3::{add, dot, q_conj, q_to_rotation_vector, qmul, scale, sub};
+use crate::dynamics::v3::{q_conj, q_to_rotation_vector, qmul, scale, sub};
 use std::time::Instant;
 
 /// Largest out-of-balance force, relative to the largest block load, that an admissible
@@ -349,14 +349,9 @@ struct LpForce {
 }
 
 fn lp_force(m: &Model, c: usize, l: usize, shift: &[f64]) -> LpForce {
-    let (ia, ib) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
-    let (ta, tb, n, db) = frame(m, c);
-    let (ra, rb) = arms(m, l, &ta, &tb, db);
-    let dx0 = sub(m.blocks.pos[ia], m.blocks.pos[ib]);
-    let delta = dot(n, add(dx0, sub(ra, rb))) - shift.get(l).copied().unwrap_or(0.0);
-    let fn_ = m.contacts.kn[c] * m.lps.area[l] * delta;
-    let s = [m.lps.shear[0][l], m.lps.shear[1][l], m.lps.shear[2][l]];
-    let shear = sub(s, scale(n, dot(n, s)));
+    let lp = ContactState::new(m, c).lp(m, l, shift);
+    let fn_ = m.contacts.kn[c] * m.lps.area[l] * lp.delta;
+    let shear = lp.shear;
     let t = strength(&m.lps.tension, l);
     let limit = (strength(&m.lps.cohesion, l) + m.contacts.tan_phi[c] * fn_.max(-t)).max(0.0);
     LpForce { fn_, shear, limit }

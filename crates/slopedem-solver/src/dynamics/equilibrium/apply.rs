@@ -251,15 +251,12 @@ pub(super) fn gap_shift(m: &Model, sys: &System) -> Vec<f64> {
         if !sys.active[c] {
             continue;
         }
-        let (ia, ib) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
-        let (ta, tb, n, db) = super::system::frame(m, c);
-        let dx0 = sub(m.blocks.pos[ia], m.blocks.pos[ib]);
+        let cs = super::system::ContactState::new(m, c);
         for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
             if m.lps.area[l] <= 0.0 {
                 continue;
             }
-            let (ra, rb) = super::system::arms(m, l, &ta, &tb, db);
-            let d0 = dot(n, add(dx0, sub(ra, rb)));
+            let d0 = cs.lp(m, l, &[]).delta;
             if d0 < -m.contacts.roundoff_gap[c] {
                 if shift.is_empty() {
                     shift = vec![0.0; m.lps.len()];

@@ -76,6 +76,60 @@ pub(crate) fn arms(
     (mat_vec(ta, r), add(mat_vec(tb, r), db))
 }
 
+/// A contact's frame at the model's current state, to read its LPs' gaps and shear from
+/// (the kernel's own geometry: turned normals and arms).
+pub(crate) struct ContactState {
+    ta: [f64; 9],
+    tb: [f64; 9],
+    /// Current contact normal, out of a.
+    pub n: [f64; 3],
+    db: [f64; 3],
+    dx0: [f64; 3],
+}
+
+/// One LP at the current state.
+pub(crate) struct LpState {
+    /// Arm on a, from a's centroid, m.
+    pub ra: [f64; 3],
+    /// Arm on b, from b's centroid, m.
+    pub rb: [f64; 3],
+    /// The kernel's gap δ less the LP's bonded set-up gap (overlap positive), m.
+    pub delta: f64,
+    /// The stored shear force projected on the current contact plane, N.
+    pub shear: [f64; 3],
+}
+
+impl ContactState {
+    /// The frame of contact `c`.
+    #[inline(always)]
+    pub fn new(m: &Model, c: usize) -> Self {
+        let (a, b) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
+        let (ta, tb, n, db) = frame(m, c);
+        ContactState {
+            ta,
+            tb,
+            n,
+            db,
+            dx0: sub(m.blocks.pos[a], m.blocks.pos[b]),
+        }
+    }
+
+    /// LP `l` of the contact; `shift` the LPs' bonded set-up gaps (empty: none).
+    #[inline(always)]
+    pub fn lp(&self, m: &Model, l: usize, shift: &[f64]) -> LpState {
+        let n = self.n;
+        let (ra, rb) = arms(m, l, &self.ta, &self.tb, self.db);
+        let delta = dot(n, add(self.dx0, sub(ra, rb))) - shift.get(l).copied().unwrap_or(0.0);
+        let s = [m.lps.shear[0][l], m.lps.shear[1][l], m.lps.shear[2][l]];
+        LpState {
+            ra,
+            rb,
+            delta,
+            shear: sub(s, scale(n, dot(n, s))),
+        }
+    }
+}
+
 /// K_l·d for an LP spring (kn·Ai along n, ks·Ai across).
 #[inline(always)]
 fn spring(kn: f64, ks: f64, n: [f64; 3], d: [f64; 3]) -> [f64; 3] {
@@ -353,9 +407,7 @@ impl System {
                 if !self.active[c] {
                     return [0.0; 9];
                 }
-                let (ia, ib) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
-                let (ta, tb, n, db) = frame(m, c);
-                let dx0 = sub(m.blocks.pos[ia], m.blocks.pos[ib]);
+                let cs = ContactState::new(m, c);
                 let kn = m.contacts.kn[c];
                 let (mut f, mut ma, mut mb) = ([0.0; 3], [0.0; 3], [0.0; 3]);
                 for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
@@ -363,15 +415,11 @@ impl System {
                     if area <= 0.0 || self.mode.get(l) == Some(&OPEN) {
                         continue;
                     }
-                    let (ra, rb) = arms(m, l, &ta, &tb, db);
-                    let delta =
-                        dot(n, add(dx0, sub(ra, rb))) - shift.get(l).copied().unwrap_or(0.0);
-                    let s = [m.lps.shear[0][l], m.lps.shear[1][l], m.lps.shear[2][l]];
-                    let st = sub(s, scale(n, dot(n, s)));
-                    let fl = add(scale(n, kn * area * delta), st);
+                    let lp = cs.lp(m, l, shift);
+                    let fl = add(scale(cs.n, kn * area * lp.delta), lp.shear);
                     f = add(f, fl);
-                    ma = sub(ma, cross(ra, fl));
-                    mb = add(mb, cross(rb, fl));
+                    ma = sub(ma, cross(lp.ra, fl));
+                    mb = add(mb, cross(lp.rb, fl));
                 }
                 [f[0], f[1], f[2], ma[0], ma[1], ma[2], mb[0], mb[1], mb[2]]
             })
@@ -389,9 +437,7 @@ impl System {
                 if !self.active[c] {
                     return 0.0;
                 }
-                let (ia, ib) = (m.contacts.a[c] as usize, m.contacts.b[c] as usize);
-                let (ta, tb, n, db) = frame(m, c);
-                let dx0 = sub(m.blocks.pos[ia], m.blocks.pos[ib]);
+                let cs = ContactState::new(m, c);
                 let (kn, ks) = (m.contacts.kn[c], m.contacts.ks[c]);
                 let mut e = 0.0;
                 for l in m.contacts.lp_start[c] as usize..m.contacts.lp_start[c + 1] as usize {
@@ -399,14 +445,10 @@ impl System {
                     if area <= 0.0 || self.mode.get(l) == Some(&OPEN) {
                         continue;
                     }
-                    let (ra, rb) = arms(m, l, &ta, &tb, db);
-                    let delta =
-                        dot(n, add(dx0, sub(ra, rb))) - shift.get(l).copied().unwrap_or(0.0);
-                    let s = [m.lps.shear[0][l], m.lps.shear[1][l], m.lps.shear[2][l]];
-                    let st = sub(s, scale(n, dot(n, s)));
-                    e += 0.5 * kn * area * delta * delta;
+                    let lp = cs.lp(m, l, shift);
+                    e += 0.5 * kn * area * lp.delta * lp.delta;
                     if ks > 0.0 {
-                        e += 0.5 * dot(st, st) / (ks * area);
+                        e += 0.5 * dot(lp.shear, lp.shear) / (ks * area);
                     }
                 }
                 e
