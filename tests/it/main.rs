@@ -3,6 +3,7 @@
 mod accuracy;
 mod fos;
 mod initial;
+mod loads;
 mod physics;
 mod property;
 mod scene_errors;

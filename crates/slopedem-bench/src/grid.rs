@@ -62,6 +62,7 @@ pub fn grid_scene(nx: usize, ny: usize, nz: usize, steps: u64) -> Scene {
             wave: None,
             rock: None,
             infill: None,
+            drained: false,
         },
     );
     Scene {
@@ -87,6 +88,7 @@ pub fn grid_scene(nx: usize, ny: usize, nz: usize, steps: u64) -> Scene {
             max_wall_seconds: None,
             initial: None,
         },
+        loads: None,
     }
 }
 
@@ -105,6 +107,17 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
         let mut scene = grid_scene(args.nx, args.ny, args.nz, args.steps);
         if args.equilibrium {
             scene.control.initial = Some(slopedem_solver::scene::Initial::Equilibrium);
+        }
+        if args.water {
+            // A water table above the whole grid: every contact face is wet.
+            scene.loads = Some(slopedem_solver::scene::LoadsSpec {
+                water: Some(slopedem_solver::scene::WaterSpec {
+                    unit_weight: 9810.0,
+                    level: Some(args.nz as f64 + 1.0),
+                    profile: None,
+                }),
+                ..Default::default()
+            });
         }
         slopedem_solver::scene::validate_scene(&scene)?;
         slopedem_solver::memory::memtrace("scene generated");

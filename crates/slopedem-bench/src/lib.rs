@@ -102,6 +102,10 @@ pub struct GridArgs {
     /// solve (`initial`: method, seconds, residual, ...); default: at rest, as in version 1.
     #[arg(long)]
     pub equilibrium: bool,
+    /// Put every contact face under water (`loads.water` with a level above the grid), to
+    /// measure what the water pass costs.
+    #[arg(long)]
+    pub water: bool,
 }
 
 /// Runs a benchmark subcommand.

@@ -22,6 +22,7 @@ pub mod dynamics;
 pub mod finite;
 pub mod geometry;
 pub mod joint;
+pub mod loads;
 pub mod memory;
 pub mod result;
 pub mod scene;

@@ -330,6 +330,52 @@ pub struct ResultDoc {
     /// form; the fields are described in [`crate::analysis::kinematics`] and docs/slope-form.md.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kinematics: Option<crate::analysis::kinematics::KinematicsReport>,
+    /// The loads besides gravity that acted (contract 1.1 §2), when the scene has `loads`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loads: Option<LoadsReport>,
+    /// Every bolt at the last step (contract 1.1 §2, `bolts[]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bolts: Vec<BoltReport>,
+}
+
+/// `loads` in the result: what the scene's loads came to on the model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoadsReport {
+    /// Water pressure, when the scene has `loads.water`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub water: Option<WaterReport>,
+    /// The seismic body acceleration |g|·(k_h·d + k_v·u), m/s², world frame (zero without
+    /// `loads.seismic`).
+    pub seismic_acceleration: [f64; 3],
+    /// Number of applied point loads.
+    pub forces: usize,
+}
+
+/// `loads.water` in the result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WaterReport {
+    /// Unit weight of water, N/m³.
+    pub unit_weight: f64,
+    /// Contacts with a pore pressure.
+    pub wet_contacts: usize,
+    /// The uplift force Σ u·Ai on each joint, summed over its faces, N (every joint of the
+    /// scene; 0 for a drained or dry one).
+    pub uplift: BTreeMap<String, f64>,
+}
+
+/// One bolt at the last step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BoltReport {
+    /// The bolt's id.
+    pub id: String,
+    /// Axial force, N (≥ 0, at most the capacity).
+    pub axial_force: f64,
+    /// Whether the bar reached its capacity at some step.
+    pub yielded: bool,
+    /// Change of length since installation (the run's start), m.
+    pub elongation: f64,
+    /// Magnitude of the dowel's shear force, N (0 without a dowel).
+    pub shear_force: f64,
 }
 
 impl ResultDoc {

@@ -533,5 +533,53 @@ pub fn result_document(
         fos: None,
         initial: built.start.as_ref().map(|s| s.report.clone()),
         kinematics: None,
+        loads: loads_report(scene, built),
+        bolts: bolt_reports(scene, built),
     }
+}
+
+/// `loads` of the result: the water's uplift per joint, the seismic acceleration, the forces.
+fn loads_report(scene: &Scene, built: &Built) -> Option<crate::result::LoadsReport> {
+    let spec = scene.loads.as_ref()?;
+    let m = &built.model;
+    let water = spec.water.as_ref().map(|w| {
+        let mut uplift: BTreeMap<String, f64> =
+            built.joint_names.iter().map(|j| (j.clone(), 0.0)).collect();
+        let wet = &m.loads.water;
+        for (k, &ci) in wet.contact.iter().enumerate() {
+            let j = &built.joint_names[m.contacts.joint[ci as usize] as usize];
+            *uplift.get_mut(j).expect("every joint listed") += wet.uplift[k];
+        }
+        crate::result::WaterReport {
+            unit_weight: w.unit_weight,
+            wet_contacts: wet.contact.len(),
+            uplift,
+        }
+    });
+    Some(crate::result::LoadsReport {
+        water,
+        seismic_acceleration: m.loads.seismic,
+        forces: spec.forces.len(),
+    })
+}
+
+/// `bolts[]` of the result: every bolt's state at the last step.
+fn bolt_reports(scene: &Scene, built: &Built) -> Vec<crate::result::BoltReport> {
+    let Some(spec) = scene.loads.as_ref() else {
+        return Vec::new();
+    };
+    spec.bolts
+        .iter()
+        .zip(&built.model.loads.anchors.bolts)
+        .map(|(s, b)| crate::result::BoltReport {
+            id: s.id.clone(),
+            axial_force: b.force,
+            yielded: b.yielded,
+            elongation: b.elongation,
+            shear_force: b
+                .dowel
+                .as_ref()
+                .map_or(0.0, |d| crate::dynamics::v3::dot(d.force, d.force).sqrt()),
+        })
+        .collect()
 }

@@ -18,6 +18,7 @@ pub mod equilibrium;
 mod integrate;
 mod kernel;
 mod lanes;
+pub mod loads;
 mod model;
 mod par;
 mod plan;

@@ -207,9 +207,21 @@ pub struct Model {
     pub gravity: [f64; 3],
     /// Mass-damping update matrices per free block, when mass damping is on (else empty).
     pub mass_damping: Vec<super::damping::DampingMatrices>,
+    /// Loads besides gravity (water, seismic coefficient, point loads, bolts).
+    pub loads: super::loads::Loads,
 }
 
 impl Model {
+    /// The constant body acceleration of the free blocks, m/s²: gravity plus the seismic
+    /// coefficient's acceleration (`loads.seismic`).
+    pub fn body(&self) -> [f64; 3] {
+        let s = self.loads.seismic;
+        if s == [0.0; 3] {
+            return self.gravity;
+        }
+        super::v3::add(self.gravity, s)
+    }
+
     /// Number of contacts.
     pub fn n_contacts(&self) -> usize {
         self.contacts.a.len()

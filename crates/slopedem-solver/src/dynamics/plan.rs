@@ -20,6 +20,10 @@ pub struct StepPlan {
     pub sliding_flags: bool,
     /// When an LP loses its peak cohesion and tensile strength.
     pub strength_loss: StrengthLoss,
+    /// Water pressure on the wet contacts (`loads.water`; `loads.rs`'s water pass).
+    pub water: bool,
+    /// Point loads and bolts (`loads.forces`, `loads.bolts`; the anchor pass and its term).
+    pub anchors: bool,
 }
 
 /// When a lumped point loses its peak cohesion and tensile strength for good.
@@ -46,6 +50,8 @@ impl StepPlan {
             mass_damping: true,
             sliding_flags: true,
             strength_loss: StrengthLoss::SlipOrOpen,
+            water: true,
+            anchors: true,
         }
     }
 
@@ -68,6 +74,12 @@ impl StepPlan {
         }
         if !self.mass_damping {
             v.push("mass damping (control.damping.mass is 0)".into());
+        }
+        if !self.water {
+            v.push("water pressure (no loads.water, or every joint drained or dry)".into());
+        }
+        if !self.anchors {
+            v.push("point loads and bolts (no loads.forces or loads.bolts)".into());
         }
         v
     }

@@ -4,6 +4,7 @@
 //! are all built here, once.
 
 use super::damping::DampingMatrices;
+use super::loads::{build_loads, BoltSites, LoadSite};
 use super::model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 use super::plan::{StepPlan, StrengthLoss};
 use super::v3;
@@ -79,6 +80,7 @@ pub fn build_model(
     // After the search, so that the search's own buffers and the mass properties are never
     // resident together.
     let props: Vec<MassProperties> = polyhedra.par_iter().map(|p| p.mass_properties()).collect();
+    let bolt_sites = BoltSites::find(scene, &polyhedra, &ids)?;
     drop(polyhedra);
     release_freed_memory();
     crate::memory::memtrace("polyhedra dropped");
@@ -135,6 +137,19 @@ pub fn build_model(
     );
     crate::memory::memtrace("gather lists built");
 
+    let loads = build_loads(
+        &LoadSite {
+            scene,
+            ids: &ids,
+            fixed: &fixed,
+            model_index: &order.model_index,
+            joint_names: &joint_names,
+        },
+        &bolt_sites,
+        &blocks,
+        &contacts,
+        &lps,
+    )?;
     let zc = scene.control.damping.contact;
     let plan = StepPlan {
         rotation: scene.control.rotation,
@@ -143,6 +158,8 @@ pub fn build_model(
         mass_damping: scene.control.damping.mass > 0.0,
         sliding_flags: true,
         strength_loss: StrengthLoss::SlipOrOpen,
+        water: loads.has_water(),
+        anchors: loads.has_anchors(),
     };
     let joint_laws = joint_laws
         .into_iter()
@@ -158,6 +175,7 @@ pub fn build_model(
             lps,
             gravity: scene.gravity,
             mass_damping: Vec::new(),
+            loads,
         },
         plan,
         ids,
@@ -173,6 +191,7 @@ pub fn build_model(
         generated: slope.map(|s| s.generated),
         start: None,
     };
+    super::loads::install_bolts(&mut built.model);
     if let Some(dt) = mass_damping_dt {
         built.set_time_step(scene.control.damping.mass, dt)?;
     }

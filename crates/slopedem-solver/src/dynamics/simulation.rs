@@ -40,8 +40,10 @@ pub struct EnergyTotals {
     pub elastic: f64,
     /// Work dissipated by Mohr–Coulomb slip since the start.
     pub dissipated: f64,
-    /// Work done by gravity since set-up, Σ m·g·(x − x0).
+    /// Work done by gravity (and the seismic coefficient) since the start, Σ m·g·(x − x0).
     pub gravity_work: f64,
+    /// Work done by water, point loads and bolts since the start (`loads.rs`), J.
+    pub loads_work: f64,
 }
 
 impl Simulation {
@@ -122,6 +124,7 @@ impl Simulation {
             elastic: m.contacts.elastic.iter().sum(),
             dissipated: m.contacts.dissipated.iter().sum(),
             gravity_work: gravity_work(m),
+            loads_work: m.loads.work,
         }
     }
 
@@ -143,7 +146,7 @@ impl Simulation {
 fn gravity_work(m: &Model) -> f64 {
     let b = &m.blocks;
     (0..b.n_free)
-        .map(|i| b.mass[i] * v3::dot(m.gravity, v3::sub(b.pos[i], b.pos0[i])))
+        .map(|i| b.mass[i] * v3::dot(m.body(), v3::sub(b.pos[i], b.pos0[i])))
         .sum()
 }
 
@@ -186,7 +189,7 @@ impl DivergenceGuard {
         let built = sim.built();
         let m = &built.model;
         let b = &m.blocks;
-        let g = v3::dot(m.gravity, m.gravity).sqrt();
+        let g = v3::dot(m.body(), m.body()).sqrt();
         let scale: f64 = (0..b.n_free)
             .map(|i| b.mass[i] * (g * built.length_scale + v3::dot(b.vel[i], b.vel[i])))
             .sum();
@@ -199,7 +202,8 @@ impl DivergenceGuard {
 
     /// Checks the energy account of a looked step.
     pub fn check(&mut self, t: &EnergyTotals) -> Result<(), Divergence> {
-        let (ek, elastic, dissipated, work) = (t.kinetic, t.elastic, t.dissipated, t.gravity_work);
+        let work = t.gravity_work + t.loads_work;
+        let (ek, elastic, dissipated) = (t.kinetic, t.elastic, t.dissipated);
         let gained = ek + elastic + dissipated - work - self.budget;
         self.in_play = self
             .in_play

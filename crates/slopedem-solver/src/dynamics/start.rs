@@ -31,10 +31,14 @@ pub struct Start {
 }
 
 /// The static loads on the free blocks of `built`: every time-independent load of the scene
-/// summed through the same [`super::BlockTerm::load`] the step loop uses (gravity today;
-/// water, bolt pretension, the seismic coefficient and applied forces join here).
+/// summed through the same [`super::BlockTerm::load`] the step loop uses (gravity and the
+/// seismic coefficient), plus water, applied forces and bolt pretension at the given state
+/// ([`super::loads::add_static`]).
 pub fn static_loads(built: &Built) -> StaticLoads {
-    StaticLoads::of(&built.model, &Gravity(built.model.gravity))
+    let m = &built.model;
+    let mut loads = StaticLoads::of(m, &Gravity(m.body()));
+    super::loads::add_static(m, &mut loads);
+    loads
 }
 
 /// Most unsupported blocks a warning names.
@@ -63,6 +67,10 @@ pub fn start_from_equilibrium(
         Ok((eq, adm)) => {
             let b = &mut built.model.blocks;
             b.pos0[..nf].copy_from_slice(&b.pos[..nf]);
+            // Bolts are installed on the settled slope: their length is measured here, so they
+            // start at their pretension (which the equilibrium carried as a load).
+            super::loads::install_bolts(&mut built.model);
+            built.model.loads.work = 0.0;
             built.initial_elastic_energy = eq.elastic_energy;
             let unsupported = named(built, &eq.unsupported);
             if !eq.unsupported.is_empty() {

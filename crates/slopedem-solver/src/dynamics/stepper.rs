@@ -3,6 +3,7 @@
 
 use super::integrate::{self, KickMode};
 use super::kernel::contact_pass;
+use super::loads::{anchor_pass, water_pass, Anchored};
 use super::model::Model;
 use super::par::chunk_bounds;
 use super::plan::StepPlan;
@@ -84,6 +85,16 @@ impl Stepper {
             (true, true, true, false) => pass!(true, true, true, false),
             (true, true, true, true) => pass!(true, true, true, true),
         }
+        if p.water {
+            if p.rotation {
+                water_pass::<true>(m, dt_shear)
+            } else {
+                water_pass::<false>(m, dt_shear)
+            }
+        }
+        if p.anchors {
+            anchor_pass(m, dt_shear);
+        }
         let km = KickMode {
             first,
             save: mode.save,
@@ -98,17 +109,25 @@ impl Stepper {
     /// of terms, and the pass is monomorphised on it (a new load adds a flag and an arm here).
     fn block_terms(&self, m: &mut Model, km: KickMode) {
         let md = self.plan.mass_damping && !m.mass_damping.is_empty();
+        let gravity = Gravity(m.body());
         let (b, c) = (&mut m.blocks, &m.contacts);
-        let gravity = Gravity(m.gravity);
         let damping = MassDamping(&m.mass_damping);
+        let anchored = Anchored::of(&m.loads);
         let (dt, ch) = (self.dt, &self.block_chunks[..]);
-        match (self.plan.rotation, md) {
-            (false, false) => integrate::block_pass::<false, _>(b, c, &(gravity, ()), dt, ch, km),
-            (false, true) => {
-                integrate::block_pass::<false, _>(b, c, &(gravity, damping), dt, ch, km)
-            }
-            (true, false) => integrate::block_pass::<true, _>(b, c, &(gravity, ()), dt, ch, km),
-            (true, true) => integrate::block_pass::<true, _>(b, c, &(gravity, damping), dt, ch, km),
+        macro_rules! pass {
+            ($rot:literal, $terms:expr) => {
+                integrate::block_pass::<$rot, _>(b, c, &$terms, dt, ch, km)
+            };
+        }
+        match (self.plan.rotation, md, self.plan.anchors) {
+            (false, false, false) => pass!(false, (gravity, ())),
+            (false, true, false) => pass!(false, (gravity, damping)),
+            (true, false, false) => pass!(true, (gravity, ())),
+            (true, true, false) => pass!(true, (gravity, damping)),
+            (false, false, true) => pass!(false, (gravity, (anchored, ()))),
+            (false, true, true) => pass!(false, (gravity, (anchored, damping))),
+            (true, false, true) => pass!(true, (gravity, (anchored, ()))),
+            (true, true, true) => pass!(true, (gravity, (anchored, damping))),
         }
     }
 

@@ -59,6 +59,31 @@ pub fn frequency_bound(model: &Model, rotation: bool) -> TimeStepBound {
             }
         }
     }
+    // Bolts are springs between two material points too: the bar's axial stiffness and its
+    // dowel's, at the arms of their ends.
+    for bolt in &model.loads.anchors.bolts {
+        let dowel = bolt.dowel.as_ref();
+        for side in 0..2 {
+            let s = bolt.blocks[side] as usize;
+            if s >= n_free {
+                continue;
+            }
+            let i_min = b.inertia[s][0].min(b.inertia[s][1]).min(b.inertia[s][2]);
+            let w = |r: [f64; 3]| {
+                let r = super::v3::mat_vec(&b.turn[s], r);
+                b.inv_mass[s]
+                    + if rotation {
+                        super::v3::dot(r, r) / i_min
+                    } else {
+                        0.0
+                    }
+            };
+            kk[s] += bolt.stiffness * w(bolt.arms[side]);
+            if let Some(d) = dowel {
+                kk[s] += d.stiffness * w(d.arms[side]);
+            }
+        }
+    }
     let (mut omega2, mut eta, mut gov) = (0.0f64, 0.0f64, None);
     for s in 0..n_free {
         if 2.0 * kk[s] > omega2 {

@@ -43,6 +43,15 @@ pub fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
 pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
+/// a × b
+#[inline(always)]
+pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
 /// M·v for a row-major 3×3 matrix.
 #[inline(always)]
 pub fn mat_vec(m: &[f64; 9], v: [f64; 3]) -> [f64; 3] {

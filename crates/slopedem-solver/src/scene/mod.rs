@@ -5,11 +5,13 @@
 //! every value, returning the first problem as a [`SceneError`] that names the JSON path.
 
 mod error;
+mod loads;
 
 mod validate;
 
 pub use crate::contact::LpRule;
 pub use error::{SceneError, SceneErrorKind};
+pub use loads::{BoltSpec, ForceSpec, LoadsSpec, SeismicSpec, WaterSpec};
 pub use validate::{block_polyhedron, MAX_LP_REFINE};
 
 use serde::{Deserialize, Serialize};
@@ -41,6 +43,10 @@ pub struct Scene {
     pub contacts: ContactsSpec,
     /// Duration, time step, damping, stop criterion, recording.
     pub control: Control,
+    /// Static loads besides gravity: water, seismic coefficient, forces, bolts (contract
+    /// 1.1 §2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loads: Option<LoadsSpec>,
 }
 
 /// A rock material.
@@ -79,6 +85,9 @@ pub struct JointSpec {
     /// Stiffness from a soft infill layer (eq. 17, 18).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub infill: Option<InfillStiffness>,
+    /// Keeps the joint's faces dry under `loads.water` (default false).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub drained: bool,
 }
 
 /// `"wave": {"vp", "vs", "block_size"}`: Kn = vp²·ρ/L (eq. 14), Ks = 4·ρ·vs²/(3L) (eq. 15).
@@ -624,6 +633,7 @@ impl Scene {
             slope: self.slope.clone(),
             contacts: self.contacts.clone(),
             control: self.control.clone(),
+            loads: self.loads.clone(),
         }
         .canonical_json();
         let Some(rest) = shell.strip_prefix("{\"blocks\":[]") else {

@@ -11,7 +11,7 @@ fn err(path: impl Into<String>, msg: impl Into<String>) -> SceneError {
     SceneError::invalid(path, msg)
 }
 
-fn finite(path: &str, x: f64) -> R {
+pub(super) fn finite(path: &str, x: f64) -> R {
     if x.is_finite() {
         Ok(())
     } else {
@@ -19,7 +19,7 @@ fn finite(path: &str, x: f64) -> R {
     }
 }
 
-fn positive(path: &str, x: f64) -> R {
+pub(super) fn positive(path: &str, x: f64) -> R {
     finite(path, x)?;
     if x > 0.0 {
         Ok(())
@@ -28,7 +28,7 @@ fn positive(path: &str, x: f64) -> R {
     }
 }
 
-fn non_negative(path: &str, x: f64) -> R {
+pub(super) fn non_negative(path: &str, x: f64) -> R {
     finite(path, x)?;
     if x >= 0.0 {
         Ok(())
@@ -37,7 +37,7 @@ fn non_negative(path: &str, x: f64) -> R {
     }
 }
 
-fn finite3(path: &str, v: &[f64; 3]) -> R {
+pub(super) fn finite3(path: &str, v: &[f64; 3]) -> R {
     for (i, x) in v.iter().enumerate() {
         finite(&format!("{path}[{i}]"), *x)?;
     }
@@ -116,6 +116,9 @@ pub(super) fn validate(scene: &Scene) -> R {
     }
     validate_contacts(scene, &scene.contacts)?;
     validate_control(&scene.control)?;
+    if let Some(loads) = &scene.loads {
+        super::loads::validate(scene, loads)?;
+    }
     Ok(())
 }
 

@@ -1,0 +1,235 @@
+//! The scene's static loads as physical quantities (contract 1.1 §2): the phreatic surface and
+//! its pore pressure, the seismic body acceleration, and the blocks that hold each bolt end.
+//! Shared by set-up ([`crate::dynamics`]: the forces of the step loop and of the equilibrium
+//! start) and by the limit-equilibrium check ([`crate::analysis::kinematics`]), so both see the
+//! same water and the same loads.
+
+use crate::geometry::{ConvexPolyhedron, Vec3};
+use crate::scene::{LoadsSpec, Scene, SceneError, WaterSpec};
+
+/// The phreatic surface of `loads.water`: u = γw·max(0, H(x) − z).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Phreatic {
+    /// Unit weight of water γw, N/m³.
+    pub unit_weight: f64,
+    /// H as (x, z) points, x increasing (one point for a level).
+    points: Vec<[f64; 2]>,
+    /// World direction of the profile's x (the slope frame's x axis), horizontal unit vector.
+    x_axis: [f64; 2],
+}
+
+impl Phreatic {
+    /// The phreatic surface of `scene`, or `None` without `loads.water`. In the slope form the
+    /// profile's x is the slope's own x (`slope.x_azimuth_deg`), else the world's x.
+    pub fn of(scene: &Scene) -> Option<Phreatic> {
+        let w: &WaterSpec = scene.loads.as_ref()?.water.as_ref()?;
+        let points = match (&w.level, &w.profile) {
+            (Some(h), _) => vec![[0.0, *h]],
+            (None, Some(p)) => p.clone(),
+            (None, None) => return None,
+        };
+        let az = scene
+            .slope
+            .as_ref()
+            .and_then(|s| s.x_azimuth_deg)
+            .unwrap_or(90.0)
+            .to_radians();
+        let x_axis = if scene.slope.is_some() {
+            [az.sin(), az.cos()]
+        } else {
+            [1.0, 0.0]
+        };
+        Some(Phreatic {
+            unit_weight: w.unit_weight,
+            points,
+            x_axis,
+        })
+    }
+
+    /// Phreatic elevation H above the world point `p`, m.
+    pub fn head(&self, p: [f64; 3]) -> f64 {
+        let x = self.x_axis[0] * p[0] + self.x_axis[1] * p[1];
+        let pts = &self.points;
+        if x <= pts[0][0] {
+            return pts[0][1];
+        }
+        for w in pts.windows(2) {
+            if x <= w[1][0] {
+                let t = (x - w[0][0]) / (w[1][0] - w[0][0]);
+                return w[0][1] + t * (w[1][1] - w[0][1]);
+            }
+        }
+        pts[pts.len() - 1][1]
+    }
+
+    /// Pore pressure at the world point `p`, Pa.
+    pub fn pressure(&self, p: [f64; 3]) -> f64 {
+        self.unit_weight * (self.head(p) - p[2]).max(0.0)
+    }
+
+    /// The water force ∫u dA over the planar convex polygon `polygon`, N: the pressure is
+    /// linear where the polygon is wet and within one piece of the profile, so each triangle of
+    /// the fan from the polygon's centroid is integrated exactly by its centroid rule there and
+    /// subdivided (up to [`Phreatic::MAX_DEPTH`] times) where the water table or a kink of the
+    /// profile crosses it.
+    pub fn force_on(&self, polygon: &[Vec3]) -> f64 {
+        if polygon.len() < 3 {
+            return 0.0;
+        }
+        let c = polygon.iter().fold(Vec3::zeros(), |s, p| s + p) / polygon.len() as f64;
+        (0..polygon.len())
+            .map(|i| self.triangle(c, polygon[i], polygon[(i + 1) % polygon.len()], 0))
+            .sum()
+    }
+
+    /// Subdivisions of a triangle that the water table crosses (4^6 pieces at most).
+    pub const MAX_DEPTH: u32 = 6;
+
+    fn triangle(&self, a: Vec3, b: Vec3, c: Vec3, depth: u32) -> f64 {
+        let area = 0.5 * (b - a).cross(&(c - a)).norm();
+        let g = |p: Vec3| self.unit_weight * (self.head(p.into()) - p.z);
+        let (ga, gb, gc) = (g(a), g(b), g(c));
+        let one_piece = self.one_piece(&[a, b, c]);
+        if ga <= 0.0 && gb <= 0.0 && gc <= 0.0 && one_piece {
+            return 0.0;
+        }
+        let linear = ga >= 0.0 && gb >= 0.0 && gc >= 0.0 && one_piece;
+        if linear || depth >= Self::MAX_DEPTH {
+            return area * self.pressure(((a + b + c) / 3.0).into());
+        }
+        let (ab, bc, ca) = ((a + b) / 2.0, (b + c) / 2.0, (c + a) / 2.0);
+        let d = depth + 1;
+        self.triangle(a, ab, ca, d)
+            + self.triangle(ab, b, bc, d)
+            + self.triangle(ca, bc, c, d)
+            + self.triangle(ab, bc, ca, d)
+    }
+
+    /// Whether the points lie within one linear piece of the profile.
+    fn one_piece(&self, pts: &[Vec3]) -> bool {
+        let piece = |p: &Vec3| {
+            let x = self.x_axis[0] * p.x + self.x_axis[1] * p.y;
+            self.points.iter().filter(|q| q[0] < x).count()
+        };
+        let first = piece(&pts[0]);
+        pts.iter().all(|p| piece(p) == first)
+    }
+}
+
+/// The constant body acceleration of `loads.seismic`, m/s²: |g|·(k_h·d + k_v·u), d the
+/// horizontal unit vector at `direction_deg` (clockwise from +y; the slope form's default is
+/// out of the slope, from the higher ground toward the lower along the profile's x), u = −ĝ.
+/// Zero without `loads.seismic`.
+pub fn seismic_acceleration(scene: &Scene) -> [f64; 3] {
+    let Some(s) = scene.loads.as_ref().and_then(|l| l.seismic.as_ref()) else {
+        return [0.0; 3];
+    };
+    let g = Vec3::from(scene.gravity);
+    let gn = g.norm();
+    if gn == 0.0 {
+        return [0.0; 3];
+    }
+    let dir = s
+        .direction_deg
+        .or_else(|| out_of_slope_deg(scene))
+        .unwrap_or(90.0)
+        .to_radians();
+    let d = Vec3::new(dir.sin(), dir.cos(), 0.0);
+    (d * (gn * s.horizontal) - g * s.vertical).into()
+}
+
+/// Azimuth out of the slope in the slope form: along the profile's x toward the lower end.
+pub fn out_of_slope_deg(scene: &Scene) -> Option<f64> {
+    let slope = scene.slope.as_ref()?;
+    let az = slope.x_azimuth_deg.unwrap_or(90.0);
+    let (first, last) = (slope.surface.first()?, slope.surface.last()?);
+    Some(if last[1] <= first[1] { az } else { az + 180.0 }.rem_euclid(360.0))
+}
+
+/// The block that holds a bolt end: the one block that contains `p` (inside or on its
+/// boundary, within its own length tolerance). Errors (at `path`) when no block or more than
+/// one does. `ids` name the blocks.
+pub fn holding_block(
+    path: &str,
+    p: [f64; 3],
+    polyhedra: &[ConvexPolyhedron],
+    ids: &[String],
+) -> Result<usize, SceneError> {
+    let p = Vec3::from(p);
+    let mut found: Vec<usize> = Vec::new();
+    for (i, poly) in polyhedra.iter().enumerate() {
+        let tol = poly.tolerance();
+        let (lo, hi) = poly.aabb();
+        if (0..3).any(|k| p[k] < lo[k] - tol || p[k] > hi[k] + tol) {
+            continue;
+        }
+        if poly
+            .faces
+            .iter()
+            .all(|f| f.normal.dot(&p) - f.offset <= tol)
+        {
+            found.push(i);
+            if found.len() > 1 {
+                break;
+            }
+        }
+    }
+    match found[..] {
+        [i] => Ok(i),
+        [] => Err(SceneError::invalid(
+            path,
+            format!("({}, {}, {}) lies in no block", p.x, p.y, p.z),
+        )),
+        _ => Err(SceneError::invalid(
+            path,
+            format!(
+                "({}, {}, {}) lies on or in two blocks (\"{}\" and \"{}\"): put the end inside one",
+                p.x, p.y, p.z, ids[found[0]], ids[found[1]]
+            ),
+        )),
+    }
+}
+
+/// The two blocks of every bolt of `loads` (head, anchor), checked: each end in exactly one
+/// block, the two ends in different blocks.
+pub fn bolt_blocks(
+    loads: &LoadsSpec,
+    polyhedra: &[ConvexPolyhedron],
+    ids: &[String],
+) -> Result<Vec<[usize; 2]>, SceneError> {
+    loads
+        .bolts
+        .iter()
+        .enumerate()
+        .map(|(k, b)| {
+            let path = format!("loads.bolts[{k}]");
+            let h = holding_block(&format!("{path}.head"), b.head, polyhedra, ids)?;
+            let a = holding_block(&format!("{path}.anchor"), b.anchor, polyhedra, ids)?;
+            if h == a {
+                return Err(SceneError::invalid(
+                    path,
+                    format!(
+                        "bolt \"{}\": both ends lie in block \"{}\"; a bolt must cross a joint",
+                        b.id, ids[h]
+                    ),
+                ));
+            }
+            Ok([h, a])
+        })
+        .collect()
+}
+
+/// Where the bar from `head` to `anchor` leaves the convex block `poly` that holds its head
+/// (the point of the dowel spring), m.
+pub fn crossing_point(poly: &ConvexPolyhedron, head: [f64; 3], anchor: [f64; 3]) -> [f64; 3] {
+    let (h, a) = (Vec3::from(head), Vec3::from(anchor));
+    let d = a - h;
+    let mut t_exit: f64 = 1.0;
+    for f in &poly.faces {
+        let rate = f.normal.dot(&d);
+        if rate > 0.0 {
+            t_exit = t_exit.min((f.offset - f.normal.dot(&h)) / rate);
+        }
+    }
+    (h + d * t_exit.clamp(0.0, 1.0)).into()
+}

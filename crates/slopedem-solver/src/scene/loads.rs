@@ -1,0 +1,267 @@
+//! The static loads of a scene (contract 1.1 §2, `loads`): water pressure in the joints, a
+//! pseudo-static seismic coefficient, applied forces and rock bolts.
+
+use serde::{Deserialize, Serialize};
+
+/// `loads`: everything besides gravity that acts on the blocks. Every part is optional; a
+/// scene without `loads` runs exactly as a version-1 scene.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LoadsSpec {
+    /// Pore pressure in the joints from a phreatic surface.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub water: Option<WaterSpec>,
+    /// Pseudo-static seismic coefficient.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seismic: Option<SeismicSpec>,
+    /// Constant point loads on free blocks.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub forces: Vec<ForceSpec>,
+    /// Rock bolts, cables and anchors: axial bars between two blocks.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bolts: Vec<BoltSpec>,
+}
+
+impl LoadsSpec {
+    /// True when nothing is loaded (no water, no seismic coefficient, no force, no bolt).
+    pub fn is_empty(&self) -> bool {
+        self.water.is_none()
+            && self.seismic.is_none()
+            && self.forces.is_empty()
+            && self.bolts.is_empty()
+    }
+}
+
+/// `loads.water`: u = unit_weight·max(0, H − z) at a point, H the phreatic elevation from
+/// `level` or `profile` (exactly one). Gravity must point along −z.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WaterSpec {
+    /// Unit weight of water γw, N/m³ (default 9810).
+    #[serde(default = "default_unit_weight")]
+    pub unit_weight: f64,
+    /// Phreatic elevation H, m (one level everywhere).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level: Option<f64>,
+    /// Phreatic elevation as [[x, z], …], x strictly increasing, linear between the points,
+    /// constant beyond the ends and extruded along y (in the slope form: along the slope's
+    /// strike, x being the profile's own x).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<Vec<[f64; 2]>>,
+}
+
+fn default_unit_weight() -> f64 {
+    9810.0
+}
+
+/// `loads.seismic`: a constant body force m·|g|·(horizontal·d + vertical·u) on every free
+/// block, d the horizontal unit vector at `direction_deg`, u = −g/|g|.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SeismicSpec {
+    /// Horizontal coefficient k_h (α in Hoek–Bray), dimensionless (default 0).
+    #[serde(default)]
+    pub horizontal: f64,
+    /// Azimuth of the horizontal force, degrees clockwise from north (+y; 90 = +x). Default:
+    /// out of the slope in the slope form; required otherwise when `horizontal` ≠ 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction_deg: Option<f64>,
+    /// Vertical coefficient k_v, upward positive, dimensionless (default 0).
+    #[serde(default)]
+    pub vertical: f64,
+}
+
+/// `loads.forces[]`: a constant force on a free block.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ForceSpec {
+    /// Id of the (free) block it acts on.
+    pub block: String,
+    /// Force, N, world frame; its direction stays fixed.
+    pub force: [f64; 3],
+    /// Point of application, world frame at set-up, m (default: the centroid); it moves with
+    /// the block.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point: Option<[f64; 3]>,
+}
+
+/// `loads.bolts[]`: a straight bar from `head` to `anchor`, each end fixed in the block that
+/// contains it.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BoltSpec {
+    /// Name shown in the result.
+    pub id: String,
+    /// Head end, m (world frame at set-up).
+    pub head: [f64; 3],
+    /// Anchor end, m.
+    pub anchor: [f64; 3],
+    /// Axial stiffness E·A/L, N/m (> 0).
+    pub stiffness: f64,
+    /// Axial capacity (yield force), N (> 0).
+    pub capacity: f64,
+    /// Pretension, N, 0 ≤ pretension ≤ capacity (default 0).
+    #[serde(default)]
+    pub pretension: f64,
+    /// Dowel shear stiffness where the bar crosses the joint, N/m (default 0: none).
+    #[serde(default)]
+    pub shear_stiffness: f64,
+    /// Dowel shear capacity, N (default 0).
+    #[serde(default)]
+    pub shear_capacity: f64,
+}
+
+use super::validate::{finite, finite3, non_negative, positive};
+use super::{Scene, SceneError};
+
+type R = Result<(), SceneError>;
+
+fn invalid(path: impl Into<String>, msg: impl Into<String>) -> SceneError {
+    SceneError::invalid(path, msg)
+}
+
+/// Value checks of `loads` (each names its JSON path). For explicit blocks the blocks named by
+/// forces and the blocks holding each bolt end are checked here too; the slope form's
+/// generated blocks are checked at set-up.
+pub(super) fn validate(scene: &Scene, loads: &LoadsSpec) -> R {
+    if let Some(w) = &loads.water {
+        validate_water(scene, w)?;
+    }
+    if let Some(s) = &loads.seismic {
+        finite("loads.seismic.horizontal", s.horizontal)?;
+        finite("loads.seismic.vertical", s.vertical)?;
+        if let Some(d) = s.direction_deg {
+            finite("loads.seismic.direction_deg", d)?;
+        } else if s.horizontal != 0.0 && scene.slope.is_none() {
+            return Err(invalid(
+                "loads.seismic.direction_deg",
+                "needed with a horizontal coefficient (only the slope form has a default: out of the slope)",
+            ));
+        }
+        if scene.gravity.iter().all(|g| *g == 0.0) {
+            return Err(invalid(
+                "loads.seismic",
+                "a seismic coefficient needs gravity (it is a multiple of |g|)",
+            ));
+        }
+    }
+    for (k, f) in loads.forces.iter().enumerate() {
+        let path = format!("loads.forces[{k}]");
+        finite3(&format!("{path}.force"), &f.force)?;
+        if let Some(p) = &f.point {
+            finite3(&format!("{path}.point"), p)?;
+        }
+        if let Some(blocks) = &scene.blocks {
+            match blocks.iter().find(|b| b.id == f.block) {
+                None => {
+                    return Err(invalid(
+                        format!("{path}.block"),
+                        format!("unknown block \"{}\"", f.block),
+                    ))
+                }
+                Some(b) if b.fixed => {
+                    return Err(invalid(
+                        format!("{path}.block"),
+                        format!("block \"{}\" is fixed: a force on it does nothing", f.block),
+                    ))
+                }
+                Some(_) => {}
+            }
+        }
+    }
+    validate_bolts(scene, loads)
+}
+
+fn validate_water(scene: &Scene, w: &WaterSpec) -> R {
+    let g = scene.gravity;
+    if !(g[0] == 0.0 && g[1] == 0.0 && g[2] < 0.0) {
+        return Err(invalid(
+            "loads.water",
+            format!("water needs gravity along -z (pressure is γw·(H − z)); gravity is {g:?}"),
+        ));
+    }
+    positive("loads.water.unit_weight", w.unit_weight)?;
+    match (&w.level, &w.profile) {
+        (Some(_), Some(_)) => Err(invalid("loads.water", "give level or profile, not both")),
+        (None, None) => Err(invalid(
+            "loads.water",
+            "give level (an elevation) or profile ([[x, z], ...])",
+        )),
+        (Some(h), None) => finite("loads.water.level", *h),
+        (None, Some(p)) => {
+            if p.is_empty() {
+                return Err(invalid(
+                    "loads.water.profile",
+                    "needs at least one [x, z] point",
+                ));
+            }
+            for (i, q) in p.iter().enumerate() {
+                let path = format!("loads.water.profile[{i}]");
+                if !(q[0].is_finite() && q[1].is_finite()) {
+                    return Err(invalid(path, "must be finite"));
+                }
+                if i > 0 && q[0] <= p[i - 1][0] {
+                    return Err(invalid(
+                        path,
+                        format!("x must increase strictly ({} after {})", q[0], p[i - 1][0]),
+                    ));
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+fn validate_bolts(scene: &Scene, loads: &LoadsSpec) -> R {
+    let mut ids = std::collections::HashSet::new();
+    for (k, b) in loads.bolts.iter().enumerate() {
+        let path = format!("loads.bolts[{k}]");
+        if b.id.is_empty() {
+            return Err(invalid(format!("{path}.id"), "must not be empty"));
+        }
+        if !ids.insert(b.id.as_str()) {
+            return Err(invalid(
+                format!("{path}.id"),
+                format!("duplicate bolt id \"{}\"", b.id),
+            ));
+        }
+        finite3(&format!("{path}.head"), &b.head)?;
+        finite3(&format!("{path}.anchor"), &b.anchor)?;
+        if b.head == b.anchor {
+            return Err(invalid(format!("{path}.anchor"), "must differ from head"));
+        }
+        positive(&format!("{path}.stiffness"), b.stiffness)?;
+        positive(&format!("{path}.capacity"), b.capacity)?;
+        non_negative(&format!("{path}.pretension"), b.pretension)?;
+        if b.pretension > b.capacity {
+            return Err(invalid(
+                format!("{path}.pretension"),
+                format!("{} exceeds the capacity {}", b.pretension, b.capacity),
+            ));
+        }
+        non_negative(&format!("{path}.shear_stiffness"), b.shear_stiffness)?;
+        non_negative(&format!("{path}.shear_capacity"), b.shear_capacity)?;
+        if b.shear_stiffness > 0.0 && b.shear_capacity == 0.0 {
+            return Err(invalid(
+                format!("{path}.shear_capacity"),
+                "must be > 0 when shear_stiffness is given (a dowel with no capacity carries nothing)",
+            ));
+        }
+    }
+    if let (Some(blocks), false) = (&scene.blocks, loads.bolts.is_empty()) {
+        let solids: Vec<_> = blocks
+            .iter()
+            .enumerate()
+            .map(|(i, b)| super::block_polyhedron(&format!("blocks[{i}]"), b))
+            .collect::<Result<_, _>>()?;
+        let ids: Vec<String> = blocks.iter().map(|b| b.id.clone()).collect();
+        let ends = crate::loads::bolt_blocks(loads, &solids, &ids)?;
+        if let Some(k) = ends.iter().position(|e| e.iter().all(|&i| blocks[i].fixed)) {
+            return Err(invalid(
+                format!("loads.bolts[{k}]"),
+                "both ends lie in fixed blocks: the bolt holds nothing",
+            ));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,139 @@
+//! The loads of a real slope analysis (issue 14, contract 1.1 §2): water pressure in the
+//! joints, a pseudo-static seismic coefficient, bolts and applied forces. Each test computes
+//! its limit-equilibrium formula here and checks the strength-reduction factor (and the
+//! `kinematics` cross-check) against it with the issue's tolerance.
+
+use crate::physics::run_value;
+use serde_json::{json, Value};
+use slopedem_solver::result::ResultDoc;
+
+const G: f64 = 9.81;
+const RHO: f64 = 2600.0;
+const GAMMA_W: f64 = 9810.0;
+/// The real incline of the issue: 35°, dipping toward +x (azimuth 90), gravity along −z.
+const PSI: f64 = 35.0;
+const PHI: f64 = 30.0;
+
+/// Unit normal of the incline (up and out of the slope).
+fn normal() -> [f64; 3] {
+    let p = PSI.to_radians();
+    [p.sin(), 0.0, p.cos()]
+}
+
+fn along_normal(s: f64) -> [f64; 3] {
+    normal().map(|c| c * s)
+}
+
+/// A 4×4×1 m block on a fixed 35° incline through the origin (gravity −z), φ 30°, cohesion
+/// `c` Pa, kn 1e10, searched by strength reduction.
+fn incline(c: f64) -> Value {
+    let rot = json!({"axis": [0, 1, 0], "angle_deg": PSI});
+    json!({
+        "version": 1,
+        "label": "4x4x1 block on a real 35 degree incline",
+        "gravity": [0.0, 0.0, -G],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": PHI, "cohesion": c}},
+        "blocks": [
+            {"id": "base", "material": "rock", "fixed": true,
+             "box": {"center": along_normal(-1.0), "size": [24, 12, 2], "rotation": rot}},
+            {"id": "b1", "material": "rock",
+             "box": {"center": along_normal(0.5), "size": [4, 4, 1], "rotation": rot}}
+        ],
+        "control": {"duration": 2.0, "record_every": 20, "analysis": "fos",
+                    "damping": {"contact": 0.3},
+                    "fos": {"tolerance": 0.005}}
+    })
+}
+
+/// Weight W, base area A, sin ψ, cos ψ, tan φ of the incline block.
+fn block_terms() -> (f64, f64, f64, f64, f64) {
+    let p = PSI.to_radians();
+    (
+        RHO * G * 16.0,
+        16.0,
+        p.sin(),
+        p.cos(),
+        PHI.to_radians().tan(),
+    )
+}
+
+fn factor(r: &ResultDoc) -> f64 {
+    r.fos.as_ref().expect("a fos report").factor
+}
+
+/// The lowest limit-equilibrium factor of `kinematics` (with the loads).
+fn kinematics_factor(r: &ResultDoc) -> f64 {
+    let k = r.kinematics.as_ref().expect("a kinematics report");
+    k.summary
+        .as_ref()
+        .and_then(|s| s.min_factor.as_ref())
+        .expect("a removable body")
+        .factor
+}
+
+fn check(name: &str, r: &ResultDoc, want: f64, srm_tol: f64, le_tol: f64) {
+    let (srm, le) = (factor(r), kinematics_factor(r));
+    println!("{name}: strength reduction {srm:.4}, kinematics {le:.4}, formula {want:.4}");
+    assert!(
+        (srm - want).abs() <= srm_tol * want,
+        "{name}: SRM {srm} vs {want}"
+    );
+    assert!(
+        (le - want).abs() <= le_tol * want,
+        "{name}: kinematics {le} vs {want}"
+    );
+}
+
+#[test]
+fn water_on_the_incline_reduces_the_factor_by_the_uplift() {
+    let c = 15e3;
+    let (w, a, s, co, t) = block_terms();
+    // The water level is 0.1 m above the highest point of the block's base (its upper edge,
+    // 2 m up the 35° plane from the base's centroid at the origin).
+    let h = 2.0 * s + 0.1;
+    let u = GAMMA_W * a * (h - 0.0);
+    let want = (c * a + (w * co - u) * t) / (w * s);
+    let mut v = incline(c);
+    v["loads"] = json!({"water": {"level": h}});
+    let r = run_value(&v, None);
+    check("water", &r, want, 0.01, 0.005);
+    let water = r
+        .loads
+        .as_ref()
+        .and_then(|l| l.water.as_ref())
+        .expect("loads.water");
+    let uplift = water.uplift["default"];
+    assert!((uplift - u).abs() <= 1e-9 * u, "uplift {uplift} vs {u}");
+}
+
+#[test]
+fn a_seismic_coefficient_out_of_the_slope_adds_its_drive() {
+    let c = 15e3;
+    let (w, a, s, co, t) = block_terms();
+    let k = 0.1;
+    let want = (c * a + (w * co - k * w * s) * t) / (w * s + k * w * co);
+    let mut v = incline(c);
+    v["loads"] = json!({"seismic": {"horizontal": k, "direction_deg": 90.0}});
+    let r = run_value(&v, None);
+    check("seismic", &r, want, 0.01, 0.005);
+}
+
+#[test]
+fn a_pretensioned_bolt_normal_to_the_plane_adds_its_tension_to_the_normal_force() {
+    let c = 5e3;
+    let (w, a, s, co, t) = block_terms();
+    let tension = 100e3;
+    let want = (c * a + (w * co + tension) * t) / (w * s);
+    let mut v = incline(c);
+    v["loads"] = json!({"bolts": [{
+        "id": "B1", "head": along_normal(0.9), "anchor": along_normal(-1.5),
+        "stiffness": 1e8, "capacity": tension, "pretension": tension
+    }]});
+    let r = run_value(&v, None);
+    check("bolt", &r, want, 0.01, 0.005);
+    let b = &r.bolts[0];
+    println!("bolt at the end: {b:?}");
+    assert_eq!(b.id, "B1");
+    assert!((b.axial_force - tension).abs() <= 0.01 * tension, "{b:?}");
+}
