@@ -137,3 +137,87 @@ fn a_pretensioned_bolt_normal_to_the_plane_adds_its_tension_to_the_normal_force(
     assert_eq!(b.id, "B1");
     assert!((b.axial_force - tension).abs() <= 0.01 * tension, "{b:?}");
 }
+
+/// Hoek–Bray's planar slope (Rock Slope Engineering, the 60 m example): face 50°, sliding
+/// plane 35°, a vertical tension crack in the upper surface at the critical depth
+/// z = H(1 − sqrt(cot ψf·tan ψp)), c = 10 t/m², φ 35°, γr 2.6 and γw 1.0 t/m³. Returns the
+/// scene with `zw` metres of water in the crack (the phreatic line runs straight from its top
+/// to the toe, Hoek–Bray's triangular U) and seismic coefficient `alpha`, and the Hoek–Bray
+/// factor FS = (cA + (W(cos ψp − α sin ψp) − U − V sin ψp) tan φ)/(W(sin ψp + α cos ψp) + V cos ψp).
+fn hoek_bray_slope(water_in_crack: bool, alpha: f64) -> (Value, f64) {
+    let (h, pf, pp) = (60.0f64, 50f64.to_radians(), 35f64.to_radians());
+    let z = h * (1.0 - (pp.tan() / pf.tan()).sqrt());
+    let zw = if water_in_crack { z } else { 0.0 };
+    let (x_toe, width) = (120.0, 10.0);
+    let x_crest = x_toe - h / pf.tan();
+    let x_crack = x_toe - (h - z) / pp.tan();
+    let c = 10.0 * 1000.0 * G;
+    let (gr, gw) = (RHO * G, 1000.0 * G);
+    let w = 0.5 * gr * h * h * ((1.0 - (z / h).powi(2)) / pp.tan() - 1.0 / pf.tan());
+    let a = (h - z) / pp.sin();
+    let (u, v) = (0.5 * gw * zw * a, 0.5 * gw * zw * zw);
+    let t = 35f64.to_radians().tan();
+    let fs = (c * a + (w * (pp.cos() - alpha * pp.sin()) - u - v * pp.sin()) * t)
+        / (w * (pp.sin() + alpha * pp.cos()) + v * pp.cos());
+    let mut loads = json!({});
+    if water_in_crack {
+        loads["water"] = json!({"unit_weight": gw, "profile": [[x_crack, h - z + zw], [x_toe, 0.0]]});
+    }
+    if alpha > 0.0 {
+        loads["seismic"] = json!({"horizontal": alpha});
+    }
+    let k = json!({"kn": 1e10, "ks": 5e9});
+    let joint = |phi: f64, c: f64| {
+        let mut j = k.clone();
+        j["friction_deg"] = json!(phi);
+        j["cohesion"] = json!(c);
+        j
+    };
+    let mut intact = joint(45.0, 1e7);
+    intact["tensile_strength"] = json!(1e7);
+    intact["drained"] = json!(true);
+    let scene = json!({
+        "version": 1,
+        "label": "Hoek-Bray planar slope, 60 m",
+        "gravity": [0.0, 0.0, -G],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"bedding": joint(35.0, c), "crack": joint(0.0, 0.0), "intact": intact},
+        "slope": {
+            "domain": {"min": [0, 0, -20], "max": [160, width, h]},
+            "surface": [[0, h], [x_crest, h], [x_toe, 0], [160, 0]],
+            "material": "rock",
+            "planes": [
+                {"dip_deg": 35, "dip_direction_deg": 90, "through": [x_toe, 5, 0], "joint": "bedding"},
+                {"dip_deg": 90, "dip_direction_deg": 90, "through": [x_crack, 5, h], "joint": "crack"}
+            ],
+            "fixed": {"bottom": true, "back": true, "sides": false},
+            "intact": "intact"
+        },
+        "contacts": {"joint": "intact"},
+        "control": {"duration": 5.0, "record_every": 50, "analysis": "fos",
+                    "damping": {"contact": 0.3}, "fos": {"tolerance": 0.01}},
+        "loads": loads
+    });
+    (scene, fs)
+}
+
+#[test]
+fn the_hoek_bray_slope_dry_wet_shaken_and_both_matches_the_formula() {
+    for (name, wet, alpha) in [
+        ("dry", false, 0.0),
+        ("crack full of water", true, 0.0),
+        ("alpha 0.08", false, 0.08),
+        ("both", true, 0.08),
+    ] {
+        let (v, want) = hoek_bray_slope(wet, alpha);
+        let r = run_value(&v, None);
+        check(name, &r, want, 0.02, 0.005);
+        let k = r.kinematics.as_ref().unwrap();
+        let body = &k.blocks[0];
+        if wet || alpha > 0.0 {
+            let without = body.factor_without_loads.expect("the factor without the loads");
+            let (_, dry) = hoek_bray_slope(false, 0.0);
+            assert!((without - dry).abs() <= 0.005 * dry, "{name}: without loads {without} vs {dry}");
+        }
+    }
+}

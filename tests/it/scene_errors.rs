@@ -312,3 +312,55 @@ fn coincident_blocks_are_rejected_with_the_pair_named_in_linear_time() {
         t0.elapsed()
     );
 }
+
+/// The scene with one bolt from `head` to `anchor` (base: the fixed 4×4×1 slab under the
+/// origin; b1: the unit cube on it).
+fn with_bolt(head: [f64; 3], anchor: [f64; 3]) -> Value {
+    let mut v = base();
+    v["loads"] = json!({"bolts": [{"id": "B1", "head": head, "anchor": anchor,
+                                    "stiffness": 1e8, "capacity": 1e5}]});
+    v
+}
+
+#[test]
+fn bad_loads_are_named_by_their_path() {
+    // Water needs gravity along −z.
+    let mut v = base();
+    v["gravity"] = json!([1.0, 0.0, -9.81]);
+    v["loads"] = json!({"water": {"level": 1.0}});
+    let (p, m) = rejected(&v);
+    assert_eq!(p, "loads.water");
+    assert!(m.contains("gravity"), "{m}");
+    // A level that is not finite cannot be written in JSON; an absurd one overflows to an error.
+    let mut v = base();
+    v["loads"] = json!({"water": {"level": 1.0}});
+    let text = v.to_string().replace("\"level\":1.0", "\"level\":1e999");
+    let e = parse_scene(&text).expect_err("1e999 is rejected");
+    assert_eq!(e.path, "loads.water.level", "{e}");
+    // A profile whose x does not increase.
+    let mut v = base();
+    v["loads"] = json!({"water": {"profile": [[0.0, 1.0], [0.0, 2.0]]}});
+    assert_eq!(rejected(&v).0, "loads.water.profile[1]");
+    // A bolt end in no block, on two blocks, both ends in one block; a negative capacity.
+    let (p, m) = rejected(&with_bolt([0.0, 0.0, 0.5], [9.0, 9.0, 9.0]));
+    assert_eq!(p, "loads.bolts[0].anchor");
+    assert!(m.contains("no block"), "{m}");
+    let (p, m) = rejected(&with_bolt([0.0, 0.0, 0.0], [0.0, 0.0, -0.5]));
+    assert_eq!(p, "loads.bolts[0].head");
+    assert!(m.contains("two blocks"), "{m}");
+    let (p, m) = rejected(&with_bolt([0.0, 0.0, 0.5], [0.1, 0.1, 0.6]));
+    assert_eq!(p, "loads.bolts[0]");
+    assert!(m.contains("both ends"), "{m}");
+    let mut v = with_bolt([0.0, 0.0, 0.5], [0.0, 0.0, -0.5]);
+    v["loads"]["bolts"][0]["capacity"] = json!(-1.0);
+    assert_eq!(rejected(&v).0, "loads.bolts[0].capacity");
+    // A force on a fixed or unknown block; a seismic coefficient without a direction.
+    let mut v = base();
+    v["loads"] = json!({"forces": [{"block": "base", "force": [0, 0, -1]}]});
+    assert_eq!(rejected(&v).0, "loads.forces[0].block");
+    let mut v = base();
+    v["loads"] = json!({"seismic": {"horizontal": 0.1}});
+    assert_eq!(rejected(&v).0, "loads.seismic.direction_deg");
+    // The same bolt, well placed, is accepted.
+    parse_scene(&with_bolt([0.0, 0.0, 0.5], [0.0, 0.0, -0.5]).to_string()).unwrap();
+}

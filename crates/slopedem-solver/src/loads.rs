@@ -67,42 +67,59 @@ impl Phreatic {
         self.unit_weight * (self.head(p) - p[2]).max(0.0)
     }
 
-    /// The water force ∫u dA over the planar convex polygon `polygon`, N: the pressure is
-    /// linear where the polygon is wet and within one piece of the profile, so each triangle of
-    /// the fan from the polygon's centroid is integrated exactly by its centroid rule there and
-    /// subdivided (up to [`Phreatic::MAX_DEPTH`] times) where the water table or a kink of the
-    /// profile crosses it.
+    /// The water force ∫u dA over the planar convex polygon `polygon`, N (see
+    /// [`Phreatic::resultant`]).
     pub fn force_on(&self, polygon: &[Vec3]) -> f64 {
+        self.resultant(polygon, Vec3::zeros()).0
+    }
+
+    /// The water force ∫u dA over the planar convex polygon `polygon`, N, and its first moment
+    /// ∫u·(p − origin) dA, N·m. The pressure is linear where the polygon is wet and within one
+    /// piece of the profile, so each triangle of the fan from the polygon's centroid is
+    /// integrated by the edge-midpoint rule there (exact for the force, which is linear, and for
+    /// the moment, which is quadratic), and subdivided (up to [`Phreatic::MAX_DEPTH`] times)
+    /// where the water table or a kink of the profile crosses it.
+    pub fn resultant(&self, polygon: &[Vec3], origin: Vec3) -> (f64, [f64; 3]) {
         if polygon.len() < 3 {
-            return 0.0;
+            return (0.0, [0.0; 3]);
         }
         let c = polygon.iter().fold(Vec3::zeros(), |s, p| s + p) / polygon.len() as f64;
-        (0..polygon.len())
-            .map(|i| self.triangle(c, polygon[i], polygon[(i + 1) % polygon.len()], 0))
-            .sum()
+        let mut sum = (0.0, Vec3::zeros());
+        for i in 0..polygon.len() {
+            let t = self.triangle([c, polygon[i], polygon[(i + 1) % polygon.len()]], origin, 0);
+            sum = (sum.0 + t.0, sum.1 + t.1);
+        }
+        (sum.0, sum.1.into())
     }
 
     /// Subdivisions of a triangle that the water table crosses (4^6 pieces at most).
     pub const MAX_DEPTH: u32 = 6;
 
-    fn triangle(&self, a: Vec3, b: Vec3, c: Vec3, depth: u32) -> f64 {
-        let area = 0.5 * (b - a).cross(&(c - a)).norm();
+    fn triangle(&self, [a, b, c]: [Vec3; 3], origin: Vec3, depth: u32) -> (f64, Vec3) {
         let g = |p: Vec3| self.unit_weight * (self.head(p.into()) - p.z);
         let (ga, gb, gc) = (g(a), g(b), g(c));
         let one_piece = self.one_piece(&[a, b, c]);
         if ga <= 0.0 && gb <= 0.0 && gc <= 0.0 && one_piece {
-            return 0.0;
+            return (0.0, Vec3::zeros());
         }
         let linear = ga >= 0.0 && gb >= 0.0 && gc >= 0.0 && one_piece;
         if linear || depth >= Self::MAX_DEPTH {
-            return area * self.pressure(((a + b + c) / 3.0).into());
+            let area = 0.5 * (b - a).cross(&(c - a)).norm();
+            let mut out = (0.0, Vec3::zeros());
+            for m in [(a + b) / 2.0, (b + c) / 2.0, (c + a) / 2.0] {
+                let f = area / 3.0 * self.pressure(m.into());
+                out = (out.0 + f, out.1 + (m - origin) * f);
+            }
+            return out;
         }
         let (ab, bc, ca) = ((a + b) / 2.0, (b + c) / 2.0, (c + a) / 2.0);
         let d = depth + 1;
-        self.triangle(a, ab, ca, d)
-            + self.triangle(ab, b, bc, d)
-            + self.triangle(ca, bc, c, d)
-            + self.triangle(ab, bc, ca, d)
+        let mut out = (0.0, Vec3::zeros());
+        for t in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
+            let r = self.triangle(t, origin, d);
+            out = (out.0 + r.0, out.1 + r.1);
+        }
+        out
     }
 
     /// Whether the points lie within one linear piece of the profile.

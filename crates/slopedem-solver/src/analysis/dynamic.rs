@@ -63,13 +63,17 @@ pub struct Prepared {
 /// one (`control.initial`, [`Scene::initial`]) and chooses its time step (contract
 /// "Control"). The scene's
 /// block list is released once its polyhedra are built ([`crate::assembly::assemble`]); the
-/// rest is kept in [`Prepared::scene`]. A slope's kinematic check reads the assembly first
+/// rest is kept in [`Prepared::scene`]. The kinematic check reads the assembly first
 /// (the same blocks and contact faces), then set-up ([`crate::dynamics::build_model`])
 /// consumes it.
 pub fn prepare(mut scene: Scene) -> Result<Prepared, RunError> {
     let t0 = Instant::now();
     let assembly = crate::assembly::assemble(&mut scene)?;
-    let kinematics = super::kinematics::report(&scene, &assembly);
+    // The limit-equilibrium cross-check: always for the slope form, and for explicit blocks
+    // when their factor of safety is searched.
+    let kinematics = (assembly.slope.is_some() || scene.control.analysis == Analysis::Fos)
+        .then(|| super::kinematics::report(&scene, &assembly))
+        .flatten();
     let mut built = crate::dynamics::build_model(&scene, assembly, None)?;
     if scene.initial() == Initial::Equilibrium {
         // A factor-of-safety search treats joints as perfectly plastic (bonds lost only where

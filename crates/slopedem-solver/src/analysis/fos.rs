@@ -176,15 +176,20 @@ fn equilibrium(
     let start: Vec<[f64; 3]> = b.pos[..b.n_free].to_vec();
     let scale = RestScale::of(sim.built());
     let mut rule = TrialStop::new(spec.failure_displacement, start, &scene.control.stop, scale);
+    // A scene that fails at full strength (F < 1) must not carry the stage's motion into the
+    // trials, which measure displacement from their start: they start from the stage's start.
+    let before = sim.built().clone();
     let eq = drive(scene, sim, &mut rule, 0, options, observer, t0)?;
-    if eq.end.outcome != Outcome::Stable {
+    let mut base = if eq.end.outcome == Outcome::Stable {
+        eq.built
+    } else {
         warnings.push(format!(
-            "fos: at full strength the scene did not come to rest ({}: {}); trials start from that state",
+            "fos: at full strength the scene did not come to rest ({}: {}); the trials start from the state before that stage",
             eq.end.outcome.as_str(),
             eq.end.stop_reason
         ));
-    }
-    let mut base = eq.built;
+        before
+    };
     base.plan.strength_loss = StrengthLoss::Open;
     let n_free = base.model.blocks.n_free;
     Ok(Trials {

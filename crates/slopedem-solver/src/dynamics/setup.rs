@@ -10,7 +10,7 @@ use super::plan::{StepPlan, StrengthLoss};
 use super::v3;
 use crate::assembly::{release_freed_memory, Assembly, Motion};
 use crate::contact::{lumped::lumped_points, ContactFace, LpRule};
-use crate::geometry::MassProperties;
+use crate::geometry::{MassProperties, Vec3};
 use crate::joint::JointLaw;
 use crate::scene::{Scene, SceneError};
 use crate::slope::GeneratedReport;
@@ -110,6 +110,7 @@ pub fn build_model(
         joint_contacts,
         joint_laws,
         any_strength,
+        water,
         ..
     } = lp;
     let nc = contacts.a.len();
@@ -143,12 +144,10 @@ pub fn build_model(
             ids: &ids,
             fixed: &fixed,
             model_index: &order.model_index,
-            joint_names: &joint_names,
         },
         &bolt_sites,
         &blocks,
-        &contacts,
-        &lps,
+        water,
     )?;
     let zc = scene.control.damping.contact;
     let plan = StepPlan {
@@ -343,6 +342,10 @@ struct LpBuilder {
     strength: bool,
     /// Contact damping ratio ζc.
     zc: f64,
+    /// The phreatic surface and which joints are drained, when the scene has water.
+    phreatic: Option<(crate::loads::Phreatic, Vec<bool>)>,
+    /// (contact, U = ∫u dA, Q = ∫u·(p − x_a) dA) of every wet contact, in contact order.
+    water: Vec<(u32, f64, [f64; 3])>,
 }
 
 impl LpBuilder {
@@ -374,6 +377,9 @@ impl LpBuilder {
             any_strength: false,
             strength,
             zc,
+            phreatic: crate::loads::Phreatic::of(scene)
+                .map(|p| (p, scene.joints.values().map(|j| j.drained).collect())),
+            water: Vec::new(),
         }
     }
 
@@ -406,6 +412,15 @@ impl LpBuilder {
             self.joint_contacts[j as usize] += 1;
             self.any_strength |= law.cohesion > 0.0 || law.tensile_strength > 0.0;
             let (ma, mb) = (model_index[f.a], model_index[f.b]);
+            if let Some((ph, drained)) = &self.phreatic {
+                if !drained[j as usize] {
+                    let origin = Vec3::from(blocks.pos[ma]);
+                    let (u, q) = ph.resultant(&f.polygon, origin);
+                    if u > 0.0 {
+                        self.water.push((self.contacts.a.len() as u32, u, q));
+                    }
+                }
+            }
             self.push_contact(&f, j, &law, (ma, mb), scene.contacts.tolerance, blocks);
             let m_eff = reduced_mass(blocks, ma, mb);
             self.push_lps(scene, &f, &law, ma, m_eff, blocks);

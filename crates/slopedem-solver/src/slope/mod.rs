@@ -65,6 +65,8 @@ pub enum FaceSource {
     Plane(usize),
     /// A construction cut (convex decomposition of the profile).
     Construction,
+    /// A contact face between explicit blocks (`blocks`, not the slope form).
+    Contact,
 }
 
 impl FaceSource {
@@ -74,6 +76,7 @@ impl FaceSource {
             FaceSource::Set(i) => format!("joint_sets[{i}]"),
             FaceSource::Plane(i) => format!("planes[{i}]"),
             FaceSource::Construction => "intact".to_string(),
+            FaceSource::Contact => "contact".to_string(),
         }
     }
 
@@ -108,6 +111,8 @@ pub struct JointFace {
     pub normal: Vec3,
     /// Area, m².
     pub area: f64,
+    /// Water force ∫u dA on the face (`loads.water`; 0 when dry or drained), N.
+    pub water: f64,
     /// Joint of the face (after the persistence draw), an index into the scene's joints in
     /// name order.
     pub joint: u32,
@@ -143,6 +148,8 @@ struct Generated {
 pub fn generate(scene: &Scene) -> Result<Assembly, SceneError> {
     let g = cut_blocks(scene)?;
     let slope = scene.slope.as_ref().expect("checked by cut_blocks");
+    let water = crate::loads::Phreatic::of(scene);
+    let drained: Vec<bool> = scene.joints.values().map(|j| j.drained).collect();
     let faces = g
         .contacts
         .iter()
@@ -152,6 +159,10 @@ pub fn generate(scene: &Scene) -> Result<Assembly, SceneError> {
             b: c.b,
             normal: c.normal,
             area: c.area,
+            water: match &water {
+                Some(w) if !drained[joint as usize] => w.force_on(&c.polygon),
+                _ => 0.0,
+            },
             joint,
             source: FaceSource::of(joints::governing_tag(
                 g.tags[c.a][c.face_a],

@@ -64,11 +64,11 @@
 use crate::assembly::Assembly;
 use crate::geometry::Vec3;
 use crate::scene::Scene;
-use crate::slope::{dip_normal, profile_segments, FaceSource, JointFace, ProfileSegment};
+use crate::slope::{dip_normal, profile_segments, FaceSource, ProfileSegment};
 
 mod report;
 pub use report::{
-    BodyReport, Direction, FaceReport, KinematicsReport, LateralLimits, MinFactor, PlanarEntry,
+    AppliedLoads, BodyReport, Direction, FaceReport, KinematicsReport, LateralLimits, MinFactor, PlanarEntry,
     PlaneReport, Possible, Summary, Surface, TopplingEntry, WedgeEntry,
 };
 
@@ -98,8 +98,10 @@ pub fn kinematics(scene: &Scene) -> Option<KinematicsReport> {
 /// The kinematic and limit-equilibrium report (module doc) of a slope scene's assembly (as
 /// [`crate::slope::generate`] made it), or `None` when the assembly is not of a slope form.
 pub fn report(scene: &Scene, assembly: &Assembly) -> Option<KinematicsReport> {
-    assembly.slope.as_ref()?;
-    let m = markland(scene)?;
+    let m = match &assembly.slope {
+        Some(_) => markland(scene)?,
+        None => Markland::none(),
+    };
     Some(with_limit_equilibrium(
         m,
         limit_equilibrium(scene, assembly),
@@ -114,6 +116,24 @@ struct Markland {
     wedge: Vec<WedgeEntry>,
     toppling: Vec<TopplingEntry>,
     possible: Possible,
+}
+
+impl Markland {
+    /// No Markland tests: a scene of explicit blocks has no slope faces or joint sets to test.
+    fn none() -> Markland {
+        Markland {
+            faces: Vec::new(),
+            planes: Vec::new(),
+            planar: Vec::new(),
+            wedge: Vec::new(),
+            toppling: Vec::new(),
+            possible: Possible {
+                planar: Vec::new(),
+                toppling: Vec::new(),
+                wedge: Vec::new(),
+            },
+        }
+    }
 }
 
 /// The whole report: Markland's tests and the limit equilibrium's `blocks` and `summary`, or
@@ -487,213 +507,8 @@ fn wedge_test(face_dip: f64, face_dd: f64, a: &PlaneInfo, b: &PlaneInfo) -> Opti
     })
 }
 
-/// One contact face of a body, seen from the body.
-struct BodyFace {
-    /// Outward unit normal (from the body into the neighbour).
-    n: Vec3,
-    area: f64,
-    tan_phi: f64,
-    cohesion: f64,
-    source: FaceSource,
-    joint: usize,
-}
-
-/// The governing mode of a removable body.
-struct Mode {
-    factor: f64,
-    s: Vec3,
-    /// (orientation group, normal force) of the bearing orientations.
-    bearing: Vec<(usize, f64)>,
-    drive: f64,
-    cohesive: f64,
-    frictional: f64,
-}
-
-fn find(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
-    }
-    i
-}
-
-/// Limit equilibrium of every removable body of the generated slope: the `blocks` list and
-/// the `summary`.
-fn limit_equilibrium(scene: &Scene, g: &Assembly) -> Result<(Vec<BodyReport>, Summary), String> {
-    let slope = scene.slope.as_ref().expect("slope scene");
-    let contacts: &[JointFace] = &g.slope.as_ref().expect("a slope assembly").faces;
-    let n = g.polyhedra.len();
-    let intact = scene.joints.get(&slope.intact);
-    let glue_strong = intact.is_some_and(|j| j.cohesion > 0.0 || j.tensile_strength > 0.0);
-    let intact_index = scene.joints.keys().position(|j| *j == slope.intact);
-    let glue = |k: usize| glue_strong && Some(contacts[k].joint as usize) == intact_index;
-
-    // Bodies: blocks joined by bonded faces.
-    let mut parent: Vec<usize> = (0..n).collect();
-    for (k, c) in contacts.iter().enumerate() {
-        if glue(k) {
-            let (ra, rb) = (find(&mut parent, c.a), find(&mut parent, c.b));
-            if ra != rb {
-                parent[ra.max(rb)] = ra.min(rb);
-            }
-        }
-    }
-    let root: Vec<usize> = (0..n).map(|i| find(&mut parent, i)).collect();
-    let mut members: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
-    for (i, &r) in root.iter().enumerate() {
-        members.entry(r).or_default().push(i);
-    }
-    let mut fixed_body = vec![false; n];
-    for (i, &r) in root.iter().enumerate() {
-        if g.fixed[i] {
-            fixed_body[r] = true;
-        }
-    }
-    let mut faces_of: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
-    for (k, c) in contacts.iter().enumerate() {
-        let (ra, rb) = (root[c.a], root[c.b]);
-        if ra != rb {
-            faces_of.entry(ra).or_default().push(k);
-            faces_of.entry(rb).or_default().push(k);
-        }
-    }
-
-    let density = scene
-        .materials
-        .get(&slope.material)
-        .map(|m| m.density)
-        .unwrap_or(0.0);
-    let gravity = Vec3::from(scene.gravity);
-    let joint_names: Vec<&String> = scene.joints.keys().collect();
-    let strength: Vec<(f64, f64)> = scene
-        .joints
-        .values()
-        .map(|j| (j.friction_deg.to_radians().tan(), j.cohesion))
-        .collect();
-
-    let free_blocks = g.fixed.iter().filter(|f| !**f).count();
-    let mut bodies = 0usize;
-    let mut found: Vec<(f64, BodyReport)> = Vec::new();
-    let (mut planar, mut wedge, mut falling) = (0usize, 0usize, 0usize);
-    for (&r, blocks) in &members {
-        if fixed_body[r] {
-            continue;
-        }
-        bodies += 1;
-        let volume: f64 = blocks
-            .iter()
-            .map(|&i| g.polyhedra[i].mass_properties().volume)
-            .sum();
-        let weight = gravity * (density * volume);
-        if weight.norm() == 0.0 {
-            continue;
-        }
-        let faces: Vec<BodyFace> = faces_of
-            .get(&r)
-            .map(|ks| {
-                ks.iter()
-                    .map(|&k| {
-                        let c = &contacts[k];
-                        let n = if root[c.a] == r { c.normal } else { -c.normal };
-                        let j = c.joint as usize;
-                        BodyFace {
-                            n,
-                            area: c.area,
-                            tan_phi: strength[j].0,
-                            cohesion: strength[j].1,
-                            source: c.source,
-                            joint: j,
-                        }
-                    })
-                    .collect()
-            })
-            .unwrap_or_default();
-        let Some((mode, groups)) = governing_mode(&faces, &weight) else {
-            continue;
-        };
-        let kind = match mode.bearing.len() {
-            0 => {
-                falling += 1;
-                "falling"
-            }
-            1 => {
-                planar += 1;
-                "planar"
-            }
-            _ => {
-                wedge += 1;
-                "wedge"
-            }
-        };
-        let surfaces: Vec<Surface> = mode
-            .bearing
-            .iter()
-            .map(|&(gi, force)| {
-                let members: Vec<&BodyFace> = groups[gi].iter().map(|&f| &faces[f]).collect();
-                let mut sources: Vec<String> = members.iter().map(|f| f.source.label()).collect();
-                sources.sort();
-                sources.dedup();
-                let mut joints: Vec<String> = members
-                    .iter()
-                    .map(|f| joint_names[f.joint].clone())
-                    .collect();
-                joints.sort();
-                joints.dedup();
-                // The bearing surface's own upward normal is the body's −n.
-                let (dip, dd) = dip_of(&-members[0].n);
-                let area: f64 = members.iter().map(|f| f.area).sum();
-                Surface {
-                    area,
-                    dip_deg: dip,
-                    dip_direction_deg: dd,
-                    joints,
-                    normal_force: force,
-                    sources,
-                }
-            })
-            .collect();
-        let (trend, plunge) = trend_plunge(&mode.s);
-        let ids: Vec<String> = blocks.iter().map(|&i| g.ids[i].clone()).collect();
-        found.push((
-            mode.factor,
-            BodyReport {
-                blocks: ids,
-                cohesive_force: mode.cohesive,
-                direction: Direction {
-                    plunge_deg: plunge,
-                    trend_deg: trend,
-                },
-                driving_force: mode.drive,
-                factor: mode.factor,
-                friction_only_factor: (mode.drive > 0.0).then(|| mode.frictional / mode.drive),
-                frictional_force: mode.frictional,
-                mode: kind.to_string(),
-                surfaces,
-                volume,
-                weight: weight.norm(),
-            },
-        ));
-    }
-    found.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let removable = found.len();
-    let min_factor = found.first().map(|(f, v)| MinFactor {
-        blocks: v.blocks.clone(),
-        factor: *f,
-        mode: v.mode.clone(),
-    });
-    let listed: Vec<BodyReport> = found.into_iter().take(MAX_LISTED).map(|x| x.1).collect();
-    let summary = Summary {
-        bodies,
-        falling,
-        free_blocks,
-        listed: listed.len(),
-        min_factor,
-        planar,
-        removable,
-        wedge,
-    };
-    Ok((listed, summary))
-}
+mod bodies;
+use bodies::{limit_equilibrium, BodyFace, Mode};
 
 /// The lowest-factor admissible sliding mode of a body with contact faces `faces` and weight
 /// vector `w`, and the face-orientation groups (indices into `faces`); None when the body is

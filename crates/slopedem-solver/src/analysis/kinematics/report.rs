@@ -167,14 +167,21 @@ pub struct BodyReport {
     pub cohesive_force: f64,
     /// Sliding direction.
     pub direction: Direction,
-    /// Weight along the sliding direction, N.
+    /// The applied force (weight and loads) along the sliding direction, N.
     pub driving_force: f64,
-    /// (cohesive + frictional) / driving.
+    /// (cohesive + frictional) / driving, with the scene's loads.
     pub factor: f64,
+    /// The same body's factor under its weight alone (dry, unsupported, static); null when the
+    /// scene has no loads, or when the weight alone locks the body.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub factor_without_loads: Option<f64>,
     /// frictional / driving (null without drive).
     pub friction_only_factor: Option<f64>,
     /// Σ N·tan φ over the bearing faces, N.
     pub frictional_force: f64,
+    /// The loads on the body besides its weight, when the scene has loads.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loads: Option<AppliedLoads>,
     /// `planar`, `wedge` or `falling`.
     pub mode: String,
     /// The bearing orientations.
@@ -237,8 +244,24 @@ pub struct Summary {
 pub struct MinFactor {
     /// Block ids.
     pub blocks: Vec<String>,
-    /// Factor of safety.
+    /// Factor of safety, with the loads.
     pub factor: f64,
+    /// The same body's factor without the loads (see [`BodyReport::factor_without_loads`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub factor_without_loads: Option<f64>,
     /// Mode.
     pub mode: String,
+}
+
+/// The loads on a body besides its weight, world frame, N.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AppliedLoads {
+    /// −∫u dA·n over its contact faces (the water in its joints and tension cracks).
+    pub water: [f64; 3],
+    /// Mass × the seismic acceleration.
+    pub seismic: [f64; 3],
+    /// The pretension of every bolt tying it to another body, along the bar.
+    pub bolts: [f64; 3],
+    /// The applied forces on its blocks.
+    pub forces: [f64; 3],
 }

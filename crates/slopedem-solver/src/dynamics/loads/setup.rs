@@ -2,10 +2,10 @@
 //! contacts and their lumped points).
 
 use super::{Anchors, Bolt, Dowel, Loads, PointLoad, Water};
-use crate::dynamics::model::{BlockState, Contacts, LumpedPoints};
+use crate::dynamics::model::BlockState;
 use crate::dynamics::v3::sub;
 use crate::geometry::ConvexPolyhedron;
-use crate::loads::{bolt_blocks, crossing_point, seismic_acceleration, Phreatic};
+use crate::loads::{bolt_blocks, crossing_point, seismic_acceleration};
 use crate::scene::{Scene, SceneError};
 use std::collections::HashMap;
 
@@ -44,18 +44,17 @@ pub(crate) struct LoadSite<'a> {
     pub ids: &'a [String],
     pub fixed: &'a [bool],
     pub model_index: &'a [usize],
-    pub joint_names: &'a [String],
 }
 
-/// The model's [`Loads`]: the seismic acceleration, the wet contacts' resultants, and the point
+/// The model's [`Loads`]: the seismic acceleration, the wet contacts' resultants (`water`:
+/// contact, U, Q, computed from each contact polygon while the lumped points were built), and the point
 /// loads and bolts on their blocks (bolts installed at set-up; an equilibrium start installs
 /// them again at its state).
 pub(crate) fn build_loads(
     site: &LoadSite,
     sites: &BoltSites,
     blocks: &BlockState,
-    contacts: &Contacts,
-    lps: &LumpedPoints,
+    water: Vec<(u32, f64, [f64; 3])>,
 ) -> Result<Loads, SceneError> {
     let Some(spec) = site.scene.loads.as_ref() else {
         return Ok(Loads::default());
@@ -64,9 +63,11 @@ pub(crate) fn build_loads(
         seismic: seismic_acceleration(site.scene),
         ..Default::default()
     };
-    if let Some(ph) = Phreatic::of(site.scene) {
-        loads.water = wet_contacts(site, &ph, blocks, contacts, lps);
-    }
+    loads.water = Water {
+        contact: water.iter().map(|w| w.0).collect(),
+        uplift: water.iter().map(|w| w.1).collect(),
+        moment: water.iter().map(|w| w.2).collect(),
+    };
     let mut a = Anchors::default();
     let index: HashMap<&str, usize> = site
         .ids
@@ -133,44 +134,3 @@ pub(crate) fn build_loads(
     Ok(loads)
 }
 
-/// Pore-pressure resultants of every contact whose joint is not drained and whose LPs are
-/// below the phreatic surface (the pressure at each LP's set-up position on a).
-fn wet_contacts(
-    site: &LoadSite,
-    ph: &Phreatic,
-    blocks: &BlockState,
-    c: &Contacts,
-    lps: &LumpedPoints,
-) -> Water {
-    let drained: Vec<bool> = site
-        .joint_names
-        .iter()
-        .map(|j| site.scene.joints[j].drained)
-        .collect();
-    let mut w = Water::default();
-    for ci in 0..c.a.len() {
-        if drained[c.joint[ci] as usize] {
-            continue;
-        }
-        let pa = blocks.pos[c.a[ci] as usize];
-        let (mut u_sum, mut q) = (0.0, [0.0; 3]);
-        for l in c.lp_start[ci] as usize..c.lp_start[ci + 1] as usize {
-            let area = lps.area[l];
-            if area <= 0.0 {
-                continue;
-            }
-            let r = lps.arm(l);
-            let force = ph.pressure([pa[0] + r[0], pa[1] + r[1], pa[2] + r[2]]) * area;
-            u_sum += force;
-            for k in 0..3 {
-                q[k] += force * r[k];
-            }
-        }
-        if u_sum > 0.0 {
-            w.contact.push(ci as u32);
-            w.uplift.push(u_sum);
-            w.moment.push(q);
-        }
-    }
-    w
-}
