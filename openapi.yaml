@@ -847,15 +847,46 @@ components:
         fos: { $ref: "#/components/schemas/FosReport" }
         initial: { $ref: "#/components/schemas/InitialReport" }
         kinematics: { $ref: "#/components/schemas/Kinematics" }
+        loads:
+          type: object
+          description: What the scene's `loads` came to on the model (present when the scene has loads).
+          required: [seismic_acceleration, forces]
+          properties:
+            water:
+              type: object
+              required: [unit_weight, wet_contacts, uplift]
+              properties:
+                unit_weight: { type: number, description: "N/m³" }
+                wet_contacts: { type: integer, minimum: 0 }
+                uplift:
+                  type: object
+                  description: The uplift force ∫u dA on each joint, summed over its faces, N.
+                  additionalProperties: { type: number }
+            seismic_acceleration: { $ref: "#/components/schemas/Vec3" }
+            forces: { type: integer, minimum: 0, description: Number of applied point loads. }
+        bolts:
+          type: array
+          description: Every bolt at the last step.
+          items:
+            type: object
+            required: [id, axial_force, yielded, elongation, shear_force]
+            properties:
+              id: { type: string }
+              axial_force: { type: number, minimum: 0, description: "N, at most the capacity." }
+              yielded: { type: boolean }
+              elongation: { type: number, description: "m since installation (the run's start)." }
+              shear_force: { type: number, minimum: 0, description: "Dowel force magnitude, N." }
 
     Kinematics:
       description: |
-        Kinematic and limit-equilibrium check of a slope-form scene (docs/slope-form.md):
-        Markland's tests of every joint orientation against every face orientation, and the
-        Hoek–Bray factor of safety (cohesion and friction, dry) of every removable planar block
-        and wedge of the generated slope, lowest first. Present for every scene in the slope
-        form, dynamic or fos; with `analysis: "fos"` a warning compares `summary.min_factor`
-        with the strength-reduction factor when they differ by more than 5%.
+        Kinematic and limit-equilibrium check (docs/slope-form.md): Markland's tests of every
+        joint orientation against every face orientation (slope form only; empty lists for
+        explicit blocks), and the Hoek–Bray factor of safety (cohesion and friction, with the
+        scene's water, seismic coefficient, bolts and forces) of every removable planar block
+        and wedge, lowest first. Present for every scene in the slope form, dynamic or fos, and
+        for explicit-block scenes with `analysis: "fos"`; with `analysis: "fos"` a warning
+        compares `summary.min_factor` with the strength-reduction factor when they differ by
+        more than 5%.
       type: object
       required: [faces, planes, planar, wedge, toppling, possible, blocks, summary]
       properties:
@@ -891,7 +922,16 @@ components:
               blocks: { type: array, items: { type: string } }
               mode: { type: string, enum: [planar, wedge, falling] }
               factor: { type: number }
+              factor_without_loads: { type: number, description: "The body's factor under its weight alone (present when the scene has loads and the weight alone does not lock it)." }
               friction_only_factor: { type: [number, "null"] }
+              loads:
+                type: object
+                description: The loads on the body besides its weight, world frame, N (present when the scene has loads).
+                properties:
+                  water: { $ref: "#/components/schemas/Vec3" }
+                  seismic: { $ref: "#/components/schemas/Vec3" }
+                  bolts: { $ref: "#/components/schemas/Vec3" }
+                  forces: { $ref: "#/components/schemas/Vec3" }
               surfaces: { type: array, items: { type: object } }
               volume: { type: number, description: "m³" }
               weight: { type: number, description: N }
@@ -914,6 +954,7 @@ components:
               type: [object, "null"]
               properties:
                 factor: { type: number }
+                factor_without_loads: { type: number }
                 blocks: { type: array, items: { type: string } }
                 mode: { type: string }
         error: { type: string, description: Present only when the slope could not be generated. }
@@ -1046,6 +1087,10 @@ components:
           anyOf:
             - { $ref: "#/components/schemas/Slope" }
             - { type: "null" }
+        loads:
+          anyOf:
+            - { $ref: "#/components/schemas/Loads" }
+            - { type: "null" }
         contacts:
           type: object
           additionalProperties: false
@@ -1112,6 +1157,62 @@ components:
                 once) or equilibrium (the static equilibrium within the joints' strength).
                 Default: equilibrium for slope scenes and analysis fos, at_rest otherwise.
 
+    Loads:
+      description: |
+        Static loads besides gravity (contract 1.1 §2; README "Loads"). Checked at submit
+        beyond the schema (422 naming the field): water needs gravity along −z and exactly one
+        of `level` and `profile`; a horizontal seismic coefficient needs `direction_deg` with
+        explicit blocks (the slope form defaults to out of the slope); a force's block exists and
+        is free; a bolt's id is unique, its pretension at most its capacity, a dowel stiffness
+        comes with a capacity, and each end lies in exactly one block, the two in different
+        blocks (for the slope form's generated blocks, at set-up).
+      type: object
+      additionalProperties: false
+      properties:
+        water:
+          type: [object, "null"]
+          additionalProperties: false
+          properties:
+            unit_weight: { type: number, exclusiveMinimum: 0, description: "N/m³ (default 9810)." }
+            level: { type: [number, "null"], description: "Phreatic elevation H, m." }
+            profile:
+              type: [array, "null"]
+              minItems: 1
+              description: "[[x, z], ...], x strictly increasing; in the slope form x is the profile's own x."
+              items: { type: array, items: { type: number }, minItems: 2, maxItems: 2 }
+        seismic:
+          type: [object, "null"]
+          additionalProperties: false
+          properties:
+            horizontal: { type: number, description: "k_h (default 0)." }
+            direction_deg: { type: [number, "null"], description: "Azimuth, clockwise from +y." }
+            vertical: { type: number, description: "k_v, upward (default 0)." }
+        forces:
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [block, force]
+            properties:
+              block: { type: string }
+              force: { $ref: "#/components/schemas/Vec3" }
+              point: { anyOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }] }
+        bolts:
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [id, head, anchor, stiffness, capacity]
+            properties:
+              id: { type: string, minLength: 1 }
+              head: { $ref: "#/components/schemas/Vec3" }
+              anchor: { $ref: "#/components/schemas/Vec3" }
+              stiffness: { type: number, exclusiveMinimum: 0, description: "N/m" }
+              capacity: { type: number, exclusiveMinimum: 0, description: "N; strength reduction leaves it alone." }
+              pretension: { type: number, minimum: 0, description: "N (default 0)." }
+              shear_stiffness: { type: number, minimum: 0, description: "Dowel, N/m (default 0)." }
+              shear_capacity: { type: number, minimum: 0, description: "Dowel, N (default 0)." }
+
     Joint:
       type: object
       additionalProperties: false
@@ -1122,6 +1223,7 @@ components:
         tensile_strength: { type: number, minimum: 0, description: "Pa (default 0)." }
         kn: { type: [number, "null"], exclusiveMinimum: 0, description: "N/m³, with ks." }
         ks: { type: [number, "null"], minimum: 0, description: "N/m³, with kn." }
+        drained: { type: boolean, description: "Keeps the joint's faces dry under `loads.water` (default false)." }
         wave:
           type: [object, "null"]
           additionalProperties: false

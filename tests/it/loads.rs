@@ -161,7 +161,8 @@ fn hoek_bray_slope(water_in_crack: bool, alpha: f64) -> (Value, f64) {
         / (w * (pp.sin() + alpha * pp.cos()) + v * pp.cos());
     let mut loads = json!({});
     if water_in_crack {
-        loads["water"] = json!({"unit_weight": gw, "profile": [[x_crack, h - z + zw], [x_toe, 0.0]]});
+        loads["water"] =
+            json!({"unit_weight": gw, "profile": [[x_crack, h - z + zw], [x_toe, 0.0]]});
     }
     if alpha > 0.0 {
         loads["seismic"] = json!({"horizontal": alpha});
@@ -215,9 +216,14 @@ fn the_hoek_bray_slope_dry_wet_shaken_and_both_matches_the_formula() {
         let k = r.kinematics.as_ref().unwrap();
         let body = &k.blocks[0];
         if wet || alpha > 0.0 {
-            let without = body.factor_without_loads.expect("the factor without the loads");
+            let without = body
+                .factor_without_loads
+                .expect("the factor without the loads");
             let (_, dry) = hoek_bray_slope(false, 0.0);
-            assert!((without - dry).abs() <= 0.005 * dry, "{name}: without loads {without} vs {dry}");
+            assert!(
+                (without - dry).abs() <= 0.005 * dry,
+                "{name}: without loads {without} vs {dry}"
+            );
         }
     }
 }

@@ -550,13 +550,13 @@ fn loads_report(scene: &Scene, built: &Built) -> Option<crate::result::LoadsRepo
         let mut uplift: BTreeMap<String, f64> =
             built.joint_names.iter().map(|j| (j.clone(), 0.0)).collect();
         let wet = &m.loads.water;
-        for (k, &ci) in wet.contact.iter().enumerate() {
-            let j = &built.joint_names[m.contacts.joint[ci as usize] as usize];
-            *uplift.get_mut(j).expect("every joint listed") += wet.uplift[k];
+        for (ci, u) in wet.uplift.iter().enumerate() {
+            let j = &built.joint_names[m.contacts.joint[ci] as usize];
+            *uplift.get_mut(j).expect("every joint listed") += u;
         }
         crate::result::WaterReport {
             unit_weight: w.unit_weight,
-            wet_contacts: wet.contact.len(),
+            wet_contacts: wet.wet,
             uplift,
         }
     });

@@ -5,8 +5,10 @@
 //! for rotation), the [`BlockTerm`]s (gravity, mass damping: the one way in for a load), the
 //! [`DivergenceGuard`] and the guaranteed time-step bound.
 //!
-//! Where things go: a new load on the blocks (water pressure, bolts, a seismic coefficient, a
-//! moving base, deformable blocks' springs) is a [`BlockTerm`] (see [`terms`]); a new stop rule
+//! Where things go: the static loads of `loads` are in [`loads`] (water in the contact pass,
+//! forces and bolts through the [`loads::Anchored`] term, the seismic coefficient with
+//! gravity); a new load on the blocks (a moving base, deformable blocks' springs) is a
+//! [`BlockTerm`] (see [`terms`]); a new stop rule
 //! is an `analysis::stop::StopRule`; neither touches the protocol in [`Simulation::advance`].
 //!
 //! One step is a pass over the contacts (each contact's lumped points, writing one force and

@@ -148,6 +148,7 @@ pub fn build_model(
         &bolt_sites,
         &blocks,
         water,
+        nc,
     )?;
     let zc = scene.control.damping.contact;
     let plan = StepPlan {

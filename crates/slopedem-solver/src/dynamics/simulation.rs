@@ -47,10 +47,12 @@ pub struct EnergyTotals {
 }
 
 impl Simulation {
-    /// Starts the protocol at step 0 on `built` with time step `dt`, s (the slip work account
-    /// starts at zero).
+    /// Starts the protocol at step 0 on `built` with time step `dt`, s (the slip and load work
+    /// accounts start at zero).
     pub fn new(mut built: Built, dt: f64) -> Self {
         built.model.contacts.dissipated.fill(0.0);
+        built.model.loads.work = 0.0;
+        built.model.loads.water.work.fill(0.0);
         let stepper = Stepper::new(&built.model, built.plan, dt);
         Simulation {
             built,
@@ -124,7 +126,7 @@ impl Simulation {
             elastic: m.contacts.elastic.iter().sum(),
             dissipated: m.contacts.dissipated.iter().sum(),
             gravity_work: gravity_work(m),
-            loads_work: m.loads.work,
+            loads_work: m.loads.work(),
         }
     }
 

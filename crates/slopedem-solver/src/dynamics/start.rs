@@ -70,7 +70,6 @@ pub fn start_from_equilibrium(
             // Bolts are installed on the settled slope: their length is measured here, so they
             // start at their pretension (which the equilibrium carried as a load).
             super::loads::install_bolts(&mut built.model);
-            built.model.loads.work = 0.0;
             built.initial_elastic_energy = eq.elastic_energy;
             let unsupported = named(built, &eq.unsupported);
             if !eq.unsupported.is_empty() {

@@ -5,8 +5,11 @@
 //! block is a [`BlockTerm`]: an explicit load ([`BlockTerm::load`]: a force in N and a moment
 //! in N·m added before the contact forces) or a velocity-dependent term integrated with the
 //! kick ([`BlockTerm::kick_velocity`], [`BlockTerm::kick_momentum`]: the centred update
-//! v(n+½) from v(n−½) and the total force). Today's users are [`Gravity`] (a load, m·g) and
-//! [`MassDamping`] (the centred update of seed eq. 1 with cβ = 0, see `damping.rs`).
+//! v(n+½) from v(n−½) and the total force). Today's users are [`Gravity`] (a load, m·g, with
+//! the seismic coefficient's acceleration added: [`super::Model::body`]), [`MassDamping`] (the
+//! centred update of seed eq. 1 with cβ = 0, see `damping.rs`) and
+//! [`super::loads::Anchored`] (point loads and bolts, see `loads/`). Water acts on contact
+//! faces, so it lives in the contact pass instead (`loads/`, [`super::loads::water_forces`]).
 //!
 //! The terms of a scene are a tuple type chosen once per step by the plan
 //! ([`super::StepPlan`], resolved in `stepper.rs`), so the block pass is monomorphised on
@@ -14,8 +17,8 @@
 //! is not in the kernel at all (`()` is "no term"; its methods are empty and inline away).
 //!
 //! ## Adding a load
-//! Water pressure on the joint faces, rock bolts, a seismic coefficient (a body force k·m·g),
-//! a moving base or the internal springs of deformable blocks:
+//! A moving base or the internal springs of deformable blocks (water, bolts, forces and the
+//! seismic coefficient are in `loads/`):
 //! 1. keep its data in the [`super::Model`] (per block, or per contact and gathered per
 //!    block at set-up), laid out for the step loop;
 //! 2. write a type that borrows that data and implements [`BlockTerm`] (`load` for a force,

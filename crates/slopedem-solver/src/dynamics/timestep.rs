@@ -7,7 +7,8 @@
 //!
 //!   ω_max² ≤ max_s 2·Σ_i k_i·(1/m_s + r_i²/I_min,s)
 //!
-//! (without the rotation term when rotation is off). This bounds every natural frequency of
+//! (without the rotation term when rotation is off); a bolt's axial and dowel springs enter
+//! the rows of its two blocks the same way, at the arms of its ends. This bounds every natural frequency of
 //! the assembled system, translation and rotation coupled, so the central-difference scheme
 //! is stable for Δt ≤ 2/ω_max. Contact dashpots are evaluated at the half step (lagged), which
 //! lowers the limit: with η ≥ every modal damping rate (the same row sum over the dashpots),

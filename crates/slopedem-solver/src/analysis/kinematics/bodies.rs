@@ -138,8 +138,12 @@ impl SceneLoads {
             return Ok(out);
         };
         out.any = !loads.is_empty();
-        let index: BTreeMap<&str, usize> =
-            g.ids.iter().enumerate().map(|(i, s)| (s.as_str(), i)).collect();
+        let index: BTreeMap<&str, usize> = g
+            .ids
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.as_str(), i))
+            .collect();
         for f in &loads.forces {
             if let Some(&i) = index.get(f.block.as_str()) {
                 out.forces.push((i, Vec3::from(f.force)));
@@ -214,7 +218,11 @@ pub(super) fn limit_equilibrium(
         bodies += 1;
         let body_faces: Vec<(BodyFace, f64)> = faces_of
             .get(&r)
-            .map(|ks| ks.iter().map(|&k| body_face(scene, &faces[k], root[faces[k].a] == r)).collect())
+            .map(|ks| {
+                ks.iter()
+                    .map(|&k| body_face(scene, &faces[k], root[faces[k].a] == r))
+                    .collect()
+            })
             .unwrap_or_default();
         if let Some(b) = body_report(scene, g, &loads, r, blocks, &body_faces, &root) {
             found.push(b);
@@ -268,7 +276,10 @@ fn body_report(
     faces: &[(BodyFace, f64)],
     roots: &[usize],
 ) -> Option<BodyReport> {
-    let volume: f64 = blocks.iter().map(|&i| g.polyhedra[i].mass_properties().volume).sum();
+    let volume: f64 = blocks
+        .iter()
+        .map(|&i| g.polyhedra[i].mass_properties().volume)
+        .sum();
     let mass: f64 = blocks
         .iter()
         .map(|&i| g.density[i] * g.polyhedra[i].mass_properties().volume)
@@ -286,7 +297,14 @@ fn body_report(
         + Vec3::from(applied.forces);
     let body_faces: Vec<BodyFace> = faces
         .iter()
-        .map(|(f, _)| BodyFace { n: f.n, area: f.area, tan_phi: f.tan_phi, cohesion: f.cohesion, source: f.source, joint: f.joint })
+        .map(|(f, _)| BodyFace {
+            n: f.n,
+            area: f.area,
+            tan_phi: f.tan_phi,
+            cohesion: f.cohesion,
+            source: f.source,
+            joint: f.joint,
+        })
         .collect();
     let (mode, groups) = governing_mode(&body_faces, &total)?;
     let without = loads
@@ -308,7 +326,10 @@ fn body_report(
     Some(BodyReport {
         blocks: blocks.iter().map(|&i| g.ids[i].clone()).collect(),
         cohesive_force: mode.cohesive,
-        direction: Direction { plunge_deg: plunge, trend_deg: trend },
+        direction: Direction {
+            plunge_deg: plunge,
+            trend_deg: trend,
+        },
         driving_force: mode.drive,
         factor: mode.factor,
         factor_without_loads: without,
@@ -328,7 +349,10 @@ fn surface(group: &[usize], faces: &[BodyFace], joint_names: &[&String], force: 
     let mut sources: Vec<String> = members.iter().map(|f| f.source.label()).collect();
     sources.sort();
     sources.dedup();
-    let mut joints: Vec<String> = members.iter().map(|f| joint_names[f.joint].clone()).collect();
+    let mut joints: Vec<String> = members
+        .iter()
+        .map(|f| joint_names[f.joint].clone())
+        .collect();
     joints.sort();
     joints.dedup();
     // The bearing surface's own upward normal is the body's −n.

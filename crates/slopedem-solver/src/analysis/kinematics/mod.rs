@@ -68,8 +68,8 @@ use crate::slope::{dip_normal, profile_segments, FaceSource, ProfileSegment};
 
 mod report;
 pub use report::{
-    AppliedLoads, BodyReport, Direction, FaceReport, KinematicsReport, LateralLimits, MinFactor, PlanarEntry,
-    PlaneReport, Possible, Summary, Surface, TopplingEntry, WedgeEntry,
+    AppliedLoads, BodyReport, Direction, FaceReport, KinematicsReport, LateralLimits, MinFactor,
+    PlanarEntry, PlaneReport, Possible, Summary, Surface, TopplingEntry, WedgeEntry,
 };
 
 /// Planar sliding: the plane's dip direction within this of the face's, degrees.

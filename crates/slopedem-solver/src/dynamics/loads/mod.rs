@@ -2,31 +2,32 @@
 //! wet contact, point loads and bolts on the blocks that hold them. The pseudo-static seismic
 //! coefficient is a constant body acceleration and joins gravity's term ([`Model::body`]).
 //!
-//! - **Water** ([`Water`]): the pressure at an LP does not change while the contact topology
-//!   is fixed, so each wet contact keeps the resultants of its LPs' forces u·Ai, along the
-//!   contact's current normal at the LPs' current material points: U = Σ u·Ai, N, and
-//!   Q = Σ u·Ai·rᵢ, N·m (rᵢ the LPs' set-up arms from a's centroid). The force on b is n·U (it
-//!   pushes the blocks apart, as the spring's compression does), and the moments are
-//!   (R_a·Q)×n on a (subtracted, as for the springs) and (R_b·Q + U·d_b)×n on b: exactly the
-//!   sum over the LPs, for the cost of one contact. The springs' Mohr–Coulomb limit is
-//!   unchanged: it uses the spring's (effective) force. The water pass runs after the contact
-//!   pass and adds to its per-contact sums.
+//! - **Water** ([`Water`]): the pressure does not change while the contact topology is fixed,
+//!   so set-up integrates it over each contact polygon (`crate::loads::Phreatic::resultant`):
+//!   U = ∫u dA, N, and its first moment Q = ∫u·(p − x_a) dA, N·m, about a's centroid in the
+//!   set-up frame. The contact pass ([`super::kernel`]) adds, per wet contact, n·U on b (it
+//!   pushes the blocks apart, as the spring's compression does) and the moments
+//!   −(R_a·Q)×n on a and (R_b·Q + U·d_b)×n on b ([`water_forces`]): the pressure turned with the
+//!   face, for the cost of one contact and exactly the integral the limit-equilibrium check
+//!   uses. The springs' Mohr–Coulomb limit is unchanged: it uses the spring's (effective)
+//!   force.
 //! - **Anchors** ([`Anchors`]): point loads (a fixed force at a material point) and bolts
 //!   (an elastic–perfectly plastic bar between two material points, with an optional dowel).
 //!   Their pass runs once per step, serially in a fixed order, and writes the force and
 //!   moment of every touched free block into a buffer that [`Anchored`] adds in the block
 //!   pass.
 //!
-//! Work: both passes add the power of their forces (at the half-step velocities) times Δt to
-//! [`Loads::work`], which the divergence guard counts as energy put in.
+//! Work: the water (per contact, [`Water::work`]) and the anchor pass ([`Loads::work`]) add
+//! the power of their forces at the half-step velocities times Δt; the divergence guard
+//! counts [`Loads::work`]`()` as energy put in.
 
 mod setup;
 
 pub(crate) use setup::{build_loads, BoltSites, LoadSite};
 
-use super::model::{BlockState, Contacts, Model};
+use super::model::Model;
 use super::terms::BlockTerm;
-use super::v3::{add, contact_normal, cross, dot, mat_vec, scale, sub};
+use super::v3::{add, cross, dot, mat_vec, scale, sub};
 
 /// The loads of a model besides gravity (empty: none).
 #[derive(Debug, Clone, Default)]
@@ -41,15 +42,17 @@ pub struct Loads {
     pub work: f64,
 }
 
-/// The wet contacts and their pore-pressure resultants (module docs).
+/// The pore-pressure resultants of every contact (module docs); empty without water.
 #[derive(Debug, Clone, Default)]
 pub struct Water {
-    /// Contact index of each wet contact, increasing.
-    pub contact: Vec<u32>,
-    /// U = Σ u·Ai over the contact's LPs, N.
+    /// U = ∫u dA over the contact's polygon, N, per contact (0 for a dry one).
     pub uplift: Vec<f64>,
-    /// Q = Σ u·Ai·rᵢ (set-up arms from a's centroid), N·m.
+    /// Q = ∫u·(p − x_a) dA, set-up frame, N·m, per contact.
     pub moment: Vec<[f64; 3]>,
+    /// Running total of the water's work at each contact, J.
+    pub work: Vec<f64>,
+    /// Number of wet contacts (U > 0).
+    pub wet: usize,
 }
 
 /// A constant force at a material point of a free block.
@@ -123,9 +126,13 @@ pub struct Anchors {
 }
 
 impl Loads {
-    /// Whether the step loop needs the water pass.
+    /// Whether the contact pass adds water forces.
     pub fn has_water(&self) -> bool {
-        !self.water.contact.is_empty()
+        self.water.wet > 0
+    }
+    /// Work done by water, point loads and bolts since the start, J.
+    pub fn work(&self) -> f64 {
+        self.work + self.water.work.iter().sum::<f64>()
     }
     /// Whether the step loop needs the anchor pass and [`Anchored`].
     pub fn has_anchors(&self) -> bool {
@@ -144,55 +151,24 @@ fn material_point(m: &Model, i: usize, arm: [f64; 3]) -> ([f64; 3], [f64; 3]) {
     (x, add(b.vel[i], cross(b.omega[i], r)))
 }
 
-/// The water force on b (N) and the moments on a and b (N·m, added as the block pass adds
-/// the contact's) of wet contact `k` of `w`, contact `ci`, at the current state.
+/// The water force on b (N) and its moments on a and b (N·m, added as the block pass adds a
+/// contact's) of a contact with uplift `u`, set-up moment `q`, current normal `n`, the turns
+/// of a and b (`None`: no rotation) and b's arm offset `db` (turned with b). The same law in
+/// the contact pass and in the equilibrium start's loads.
 #[inline(always)]
-fn water_forces<const ROT: bool>(
-    b: &BlockState,
-    c: &Contacts,
-    w: &Water,
-    k: usize,
-    ci: usize,
+pub(crate) fn water_forces(
+    u: f64,
+    q: [f64; 3],
+    n: [f64; 3],
+    turns: Option<(&[f64; 9], &[f64; 9])>,
+    db: [f64; 3],
 ) -> ([f64; 3], [f64; 3], [f64; 3]) {
-    let (ia, ib) = (c.a[ci] as usize, c.b[ci] as usize);
-    let (u, q) = (w.uplift[k], w.moment[k]);
-    let (n, qa, qb) = if ROT {
-        let (ta, tb) = (&b.turn[ia], &b.turn[ib]);
-        let n = contact_normal(ta, tb, c.normal[ci], ia.max(ib) >= b.n_free);
-        let db = mat_vec(tb, c.arm_b[ci]);
-        (n, mat_vec(ta, q), add(mat_vec(tb, q), scale(db, u)))
-    } else {
-        (c.normal[ci], q, add(q, scale(c.arm_b[ci], u)))
+    let (qa, qb) = match turns {
+        Some((ta, tb)) => (mat_vec(ta, q), mat_vec(tb, q)),
+        None => (q, q),
     };
+    let qb = add(qb, scale(db, u));
     (scale(n, u), scale(cross(qa, n), -1.0), cross(qb, n))
-}
-
-/// Velocity and angular velocity of block `i` (zero for a fixed block).
-fn motion(b: &BlockState, i: usize) -> ([f64; 3], [f64; 3]) {
-    if i < b.n_free {
-        (b.vel[i], b.omega[i])
-    } else {
-        ([0.0; 3], [0.0; 3])
-    }
-}
-
-/// Adds the water forces to the contact pass's sums (module docs) and their work over `dt`.
-pub(crate) fn water_pass<const ROT: bool>(m: &mut Model, dt: f64) {
-    let (b, c, w) = (&m.blocks, &mut m.contacts, &m.loads.water);
-    let mut power = 0.0;
-    for (k, &ci) in w.contact.iter().enumerate() {
-        let ci = ci as usize;
-        let (f, ma, mb) = water_forces::<ROT>(b, c, w, k, ci);
-        c.force[ci] = add(c.force[ci], f);
-        let ((va, wa), (vb, wb)) = (motion(b, c.a[ci] as usize), motion(b, c.b[ci] as usize));
-        power += dot(f, sub(vb, va));
-        if ROT {
-            c.moment_a[ci] = add(c.moment_a[ci], ma);
-            c.moment_b[ci] = add(c.moment_b[ci], mb);
-            power += dot(wb, mb) + dot(wa, ma);
-        }
-    }
-    m.loads.work += power * dt;
 }
 
 /// Computes the point-load and bolt forces at the current state into the per-block buffer,
@@ -347,19 +323,22 @@ impl BlockTerm for Anchored<'_> {
 /// every bolt at its force there (its pretension at installation). The seismic acceleration
 /// is in [`Model::body`], with gravity.
 pub fn add_static(m: &Model, out: &mut super::equilibrium::StaticLoads) {
-    let nf = m.blocks.n_free;
-    let w = &m.loads.water;
-    for (k, &ci) in w.contact.iter().enumerate() {
-        let ci = ci as usize;
-        let (f, ma, mb) = water_forces::<true>(&m.blocks, &m.contacts, w, k, ci);
-        let (a, b) = (m.contacts.a[ci] as usize, m.contacts.b[ci] as usize);
-        if a < nf {
-            out.force[a] = sub(out.force[a], f);
-            out.moment[a] = add(out.moment[a], ma);
+    let (nf, b, c, w) = (m.blocks.n_free, &m.blocks, &m.contacts, &m.loads.water);
+    for ci in 0..w.uplift.len() {
+        if w.uplift[ci] == 0.0 {
+            continue;
         }
-        if b < nf {
-            out.force[b] = add(out.force[b], f);
-            out.moment[b] = add(out.moment[b], mb);
+        let (ia, ib) = (c.a[ci] as usize, c.b[ci] as usize);
+        let turns = (&b.turn[ia], &b.turn[ib]);
+        let db = mat_vec(turns.1, c.arm_b[ci]);
+        let (f, ma, mb) = water_forces(w.uplift[ci], w.moment[ci], m.normal(ci), Some(turns), db);
+        if ia < nf {
+            out.force[ia] = sub(out.force[ia], f);
+            out.moment[ia] = add(out.moment[ia], ma);
+        }
+        if ib < nf {
+            out.force[ib] = add(out.force[ib], f);
+            out.moment[ib] = add(out.moment[ib], mb);
         }
     }
     if m.loads.has_anchors() {

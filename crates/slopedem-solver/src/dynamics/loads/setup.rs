@@ -55,6 +55,7 @@ pub(crate) fn build_loads(
     sites: &BoltSites,
     blocks: &BlockState,
     water: Vec<(u32, f64, [f64; 3])>,
+    n_contacts: usize,
 ) -> Result<Loads, SceneError> {
     let Some(spec) = site.scene.loads.as_ref() else {
         return Ok(Loads::default());
@@ -63,11 +64,20 @@ pub(crate) fn build_loads(
         seismic: seismic_acceleration(site.scene),
         ..Default::default()
     };
-    loads.water = Water {
-        contact: water.iter().map(|w| w.0).collect(),
-        uplift: water.iter().map(|w| w.1).collect(),
-        moment: water.iter().map(|w| w.2).collect(),
-    };
+    if !water.is_empty() {
+        let nc = n_contacts;
+        let mut w = Water {
+            uplift: vec![0.0; nc],
+            moment: vec![[0.0; 3]; nc],
+            work: vec![0.0; nc],
+            wet: water.len(),
+        };
+        for (ci, u, q) in water {
+            w.uplift[ci as usize] = u;
+            w.moment[ci as usize] = q;
+        }
+        loads.water = w;
+    }
     let mut a = Anchors::default();
     let index: HashMap<&str, usize> = site
         .ids
@@ -133,4 +143,3 @@ pub(crate) fn build_loads(
     loads.anchors = a;
     Ok(loads)
 }
-
