@@ -227,3 +227,43 @@ fn the_hoek_bray_slope_dry_wet_shaken_and_both_matches_the_formula() {
         }
     }
 }
+
+#[test]
+fn a_force_up_the_slope_at_the_centroid_reduces_the_drive() {
+    let c = 15e3;
+    let (w, a, s, co, t) = block_terms();
+    // 50 kN up the dip at the centroid: FS = (cA + W cos ψ tan φ)/(W sin ψ − P).
+    let p = 50e3;
+    let up_dip = [-co, 0.0, s].map(|x| x * p);
+    let want = (c * a + w * co * t) / (w * s - p);
+    let mut v = incline(c);
+    v["loads"] = json!({"forces": [{"block": "b1", "force": up_dip}]});
+    let r = run_value(&v, None);
+    check("force", &r, want, 0.01, 0.005);
+}
+
+#[test]
+fn a_dowel_across_the_sliding_plane_resists_with_its_shear_capacity() {
+    // A slack bar normal to the plane (no pretension, a soft axial spring) whose dowel carries
+    // at most S across the bar. Strength reduction leaves the dowel's capacity alone, so at
+    // the limit (cA + N tan φ)/F + S = W sin ψ: F = (cA + W cos ψ tan φ)/(W sin ψ − S).
+    let c = 5e3;
+    let (w, a, s, co, t) = block_terms();
+    let cap = 50e3;
+    let want = (c * a + w * co * t) / (w * s - cap);
+    let mut v = incline(c);
+    v["loads"] = json!({"bolts": [{
+        "id": "D1", "head": along_normal(0.9), "anchor": along_normal(-1.5),
+        "stiffness": 1.0, "capacity": 1e3, "shear_stiffness": 1e8, "shear_capacity": cap
+    }]});
+    let r = run_value(&v, None);
+    let srm = factor(&r);
+    println!(
+        "dowel: strength reduction {srm:.4}, formula {want:.4}; bolt {:?}",
+        r.bolts[0]
+    );
+    assert!(
+        (srm - want).abs() <= 0.01 * want,
+        "dowel: SRM {srm} vs {want}"
+    );
+}

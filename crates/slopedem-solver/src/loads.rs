@@ -250,3 +250,121 @@ pub fn crossing_point(poly: &ConvexPolyhedron, head: [f64; 3], anchor: [f64; 3])
     }
     (h + d * t_exit.clamp(0.0, 1.0)).into()
 }
+
+/// A base-motion record (contract 1.1 §3) ready for the step loop: the scaled samples of each
+/// component, linear between samples, zero after the record ends.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BaseRecord {
+    /// Sample spacing, s.
+    pub dt: f64,
+    /// Scaled samples of x, y and z, m/s² (a missing component is empty).
+    samples: [Vec<f64>; 3],
+    /// Duration, s.
+    duration: f64,
+}
+
+impl BaseRecord {
+    /// The record of `scene`, or `None` without `loads.base_motion`.
+    pub fn of(scene: &Scene) -> Option<BaseRecord> {
+        let b = scene.base_motion()?;
+        let a = &b.acceleration;
+        let scaled = |v: &Vec<f64>| v.iter().map(|x| x * b.scale).collect();
+        Some(BaseRecord {
+            dt: b.dt,
+            samples: [scaled(&a.x), scaled(&a.y), scaled(&a.z)],
+            duration: b.duration(),
+        })
+    }
+
+    /// Duration of the record, s: the last sample of its longest component.
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// The base's acceleration at time `t`, m/s².
+    pub fn acceleration(&self, t: f64) -> [f64; 3] {
+        let x = t / self.dt;
+        let (k, f) = (x.floor(), x - x.floor());
+        if k < 0.0 {
+            return [0.0; 3];
+        }
+        let k = k as usize;
+        let mut out = [0.0; 3];
+        for (o, s) in out.iter_mut().zip(&self.samples) {
+            let at = |i: usize| s.get(i).copied().unwrap_or(0.0);
+            *o = at(k) + f * (at(k + 1) - at(k));
+        }
+        out
+    }
+
+    /// Peaks of the base's acceleration, velocity and displacement magnitudes (pga, pgv, pgd;
+    /// m/s², m/s, m), the record integrated exactly (piecewise-linear acceleration, quadratic
+    /// velocity, cubic displacement), from rest, up to the record's end, evaluated at the
+    /// samples and at 8 points within every interval.
+    pub fn peaks(&self) -> (f64, f64, f64) {
+        let n = self.samples.iter().map(Vec::len).max().unwrap_or(0);
+        let h = self.dt;
+        let norm = |a: [f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        let (mut v, mut d) = ([0.0; 3], [0.0; 3]);
+        let mut peaks = [norm(self.acceleration(0.0)), 0.0f64, 0.0f64];
+        for k in 0..n.saturating_sub(1) {
+            let a0 = self.acceleration(k as f64 * h);
+            let a1 = self.acceleration((k + 1) as f64 * h);
+            // The state at a fraction r of the interval: a linear, v quadratic, d cubic.
+            let at = |r: f64| {
+                let s = r * h;
+                let mut out = [[0.0; 3]; 3];
+                for c in 0..3 {
+                    let jerk = (a1[c] - a0[c]) / h;
+                    out[0][c] = a0[c] + r * (a1[c] - a0[c]);
+                    out[1][c] = v[c] + a0[c] * s + 0.5 * jerk * s * s;
+                    out[2][c] = d[c] + v[c] * s + 0.5 * a0[c] * s * s + jerk * s * s * s / 6.0;
+                }
+                out
+            };
+            for j in 1..=PEAK_POINTS {
+                let state = at(j as f64 / PEAK_POINTS as f64);
+                for (p, x) in peaks.iter_mut().zip(state) {
+                    *p = p.max(norm(x));
+                }
+            }
+            let end = at(1.0);
+            (v, d) = (end[1], end[2]);
+        }
+        (peaks[0], peaks[1], peaks[2])
+    }
+}
+
+/// Points per record interval at which [`BaseRecord::peaks`] looks for the peaks.
+const PEAK_POINTS: usize = 8;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(x: Vec<f64>, dt: f64) -> BaseRecord {
+        BaseRecord {
+            dt,
+            duration: (x.len() - 1) as f64 * dt,
+            samples: [x, Vec::new(), Vec::new()],
+        }
+    }
+
+    #[test]
+    fn a_step_of_acceleration_integrates_to_its_velocity_and_displacement() {
+        // 2 m/s² for 1 s (samples at 0.1 s), then a ramp to 0 over 0.1 s.
+        let mut x = vec![2.0; 11];
+        x.push(0.0);
+        let r = record(x, 0.1);
+        let (pga, pgv, pgd) = r.peaks();
+        let v = 2.0 * 1.0 + 0.5 * 2.0 * 0.1;
+        // d = ½·2·1² + (the ramp: v0·h + ½a0h² − a0h²/6 with a0 = 2, h = 0.1, v0 = 2).
+        let d = 1.0 + 2.0 * 0.1 + 0.5 * 2.0 * 0.01 - 2.0 * 0.01 / 6.0;
+        assert_eq!(pga, 2.0);
+        assert!((pgv - v).abs() < 1e-12, "{pgv} vs {v}");
+        assert!((pgd - d).abs() < 1e-12, "{pgd} vs {d}");
+        assert_eq!(r.acceleration(0.05), [2.0, 0.0, 0.0]);
+        assert!((r.acceleration(1.05)[0] - 1.0).abs() < 1e-12);
+        assert_eq!(r.acceleration(5.0), [0.0; 3]);
+    }
+}

@@ -336,6 +336,22 @@ pub struct ResultDoc {
     /// Every bolt at the last step (contract 1.1 §2, `bolts[]`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub bolts: Vec<BoltReport>,
+    /// The base-motion record's duration and peaks (contract 1.1 §3), when the scene has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base_motion: Option<BaseMotionReport>,
+}
+
+/// `base_motion` in the result: the record's duration and the peaks of the base's motion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BaseMotionReport {
+    /// Duration of the record, s.
+    pub duration: f64,
+    /// Peak ground acceleration (magnitude), m/s².
+    pub pga: f64,
+    /// Peak ground velocity, m/s (the record integrated from rest).
+    pub pgv: f64,
+    /// Peak ground displacement, m.
+    pub pgd: f64,
 }
 
 /// `loads` in the result: what the scene's loads came to on the model.

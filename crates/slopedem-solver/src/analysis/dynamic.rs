@@ -110,7 +110,7 @@ fn choose_time_step(scene: Scene, mut built: Built, t0: Instant) -> Result<Prepa
             }
             dt
         }
-        None => automatic_time_step(c, &bound, spin, &mut warnings),
+        None => bounded_by_record(&scene, automatic_time_step(c, &bound, spin, &mut warnings)),
     };
     built.set_time_step(c.damping.mass, dt)?;
     Ok(Prepared {
@@ -146,6 +146,14 @@ fn automatic_time_step(
         );
     }
     dt
+}
+
+/// The automatic step bounded by the base-motion record's sample spacing (contract 1.1 §3).
+fn bounded_by_record(scene: &Scene, dt: f64) -> f64 {
+    match scene.base_motion() {
+        Some(b) if scene.control.dt.is_none() => dt.min(b.dt),
+        _ => dt,
+    }
 }
 
 /// Runs a dynamic analysis of `scene` (whose canonical hash is `scene_hash`): set-up, the
@@ -187,6 +195,8 @@ struct Budget {
     check_every: u64,
     /// Wall-clock limit, s.
     wall_limit: Option<f64>,
+    /// No stop rule ends the run before this time, s: the end of the base-motion record.
+    shaking_until: f64,
 }
 
 impl Budget {
@@ -202,6 +212,7 @@ impl Budget {
                 (Some(a), Some(b)) => Some(a.min(b)),
                 (a, b) => a.or(b),
             },
+            shaking_until: scene.base_motion().map_or(0.0, |b| b.duration()),
         }
     }
 
@@ -355,6 +366,10 @@ pub fn drive(
             if record && end.is_none() {
                 let r = rec.record(s, ek, observer);
                 end = rule.at_record(s, &r, rec.peak, last);
+                if s.time() < budget.shaking_until {
+                    // The base still moves: rest now is not rest after the shaking.
+                    end = None;
+                }
             }
             if end.is_none() && last {
                 end = Some(rule.out_of_steps(s, budget.reason(scene, s, rule.can_stop())));
@@ -539,6 +554,15 @@ pub fn result_document(
         kinematics: None,
         loads: loads_report(scene, built),
         bolts: bolt_reports(scene, built),
+        base_motion: built.model.loads.base.as_ref().map(|r| {
+            let (pga, pgv, pgd) = r.peaks();
+            crate::result::BaseMotionReport {
+                duration: r.duration(),
+                pga,
+                pgv,
+                pgd,
+            }
+        }),
     }
 }
 

@@ -214,12 +214,21 @@ pub struct Model {
 impl Model {
     /// The constant body acceleration of the free blocks, m/s²: gravity plus the seismic
     /// coefficient's acceleration (`loads.seismic`).
-    pub fn body(&self) -> [f64; 3] {
+    pub fn static_body(&self) -> [f64; 3] {
         let s = self.loads.seismic;
         if s == [0.0; 3] {
             return self.gravity;
         }
         super::v3::add(self.gravity, s)
+    }
+
+    /// The body acceleration of the free blocks at the current step, m/s²: the static one
+    /// minus the base's acceleration (`loads.base_motion`: the base's frame is accelerated).
+    pub fn body(&self) -> [f64; 3] {
+        match &self.loads.base {
+            None => self.static_body(),
+            Some(_) => super::v3::sub(self.static_body(), self.loads.base_now),
+        }
     }
 
     /// Number of contacts.

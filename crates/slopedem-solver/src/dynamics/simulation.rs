@@ -29,6 +29,8 @@ pub struct Simulation {
     built: Built,
     stepper: Stepper,
     step: u64,
+    /// The step after the last looked one (the base-motion work account's start).
+    last_look: u64,
 }
 
 /// The energy account of the state at a looked step, J.
@@ -58,6 +60,7 @@ impl Simulation {
             built,
             stepper,
             step: 0,
+            last_look: 0,
         }
     }
 
@@ -105,9 +108,13 @@ impl Simulation {
             drift: !look,
         };
         let first = self.step == 0;
-        self.stepper
-            .forces_and_kick(&mut self.built.model, first, mode);
+        let m = &mut self.built.model;
+        if let Some(rec) = &m.loads.base {
+            m.loads.base_now = rec.acceleration(self.step as f64 * self.stepper.dt);
+        }
+        self.stepper.forces_and_kick(m, first, mode);
         if look {
+            self.base_work();
             if let ControlFlow::Break(b) = at(self) {
                 self.stepper.synchronise(&mut self.built.model);
                 return ControlFlow::Break(b);
@@ -116,6 +123,23 @@ impl Simulation {
         }
         self.step += 1;
         ControlFlow::Continue(())
+    }
+
+    /// Adds the work of the base motion's inertial force −m·a since the last looked step to the
+    /// loads' account: −a·Σ m·v at the half-step velocities, times the steps since then × dt.
+    fn base_work(&mut self) {
+        let m = &mut self.built.model;
+        if m.loads.base.is_none() {
+            return;
+        }
+        let b = &m.blocks;
+        let mut p = [0.0; 3];
+        for i in 0..b.n_free {
+            p = v3::add(p, v3::scale(b.vel[i], b.mass[i]));
+        }
+        let steps = (self.step + 1 - self.last_look) as f64;
+        m.loads.work -= v3::dot(m.loads.base_now, p) * steps * self.stepper.dt;
+        self.last_look = self.step + 1;
     }
 
     /// The energy account at a looked step (inside `at`).
@@ -148,7 +172,7 @@ impl Simulation {
 fn gravity_work(m: &Model) -> f64 {
     let b = &m.blocks;
     (0..b.n_free)
-        .map(|i| b.mass[i] * v3::dot(m.body(), v3::sub(b.pos[i], b.pos0[i])))
+        .map(|i| b.mass[i] * v3::dot(m.static_body(), v3::sub(b.pos[i], b.pos0[i])))
         .sum()
 }
 
@@ -191,7 +215,7 @@ impl DivergenceGuard {
         let built = sim.built();
         let m = &built.model;
         let b = &m.blocks;
-        let g = v3::dot(m.body(), m.body()).sqrt();
+        let g = v3::dot(m.static_body(), m.static_body()).sqrt();
         let scale: f64 = (0..b.n_free)
             .map(|i| b.mass[i] * (g * built.length_scale + v3::dot(b.vel[i], b.vel[i])))
             .sum();

@@ -36,7 +36,7 @@ pub struct Start {
 /// ([`super::loads::add_static`]).
 pub fn static_loads(built: &Built) -> StaticLoads {
     let m = &built.model;
-    let mut loads = StaticLoads::of(m, &Gravity(m.body()));
+    let mut loads = StaticLoads::of(m, &Gravity(m.static_body()));
     super::loads::add_static(m, &mut loads);
     loads
 }

@@ -20,7 +20,56 @@ pub struct LoadsSpec {
     /// Rock bolts, cables and anchors: axial bars between two blocks.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub bolts: Vec<BoltSpec>,
+    /// An earthquake: the acceleration record of the rigid base (contract 1.1 §3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base_motion: Option<BaseMotionSpec>,
 }
+
+/// `loads.base_motion`: every fixed block moves as one rigid base with acceleration samples ×
+/// `scale`, linear between samples (spaced `dt`), zero after the record ends; a missing
+/// component is zero. Results are in the base's frame.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BaseMotionSpec {
+    /// Sample spacing, s (> 0). The automatic time step is at most this.
+    pub dt: f64,
+    /// Factor on every sample (default 1: samples in m/s²; 9.81 for samples in g).
+    #[serde(default = "default_scale")]
+    pub scale: f64,
+    /// The samples of each world component (x east, y north, z up), at t = 0, dt, 2·dt, …
+    pub acceleration: BaseAcceleration,
+}
+
+fn default_scale() -> f64 {
+    1.0
+}
+
+impl BaseMotionSpec {
+    /// Duration of the record, s: the last sample of its longest component.
+    pub fn duration(&self) -> f64 {
+        let a = &self.acceleration;
+        let n = a.x.len().max(a.y.len()).max(a.z.len());
+        n.saturating_sub(1) as f64 * self.dt
+    }
+}
+
+/// The three components of a base-motion record (each may be missing or empty: zero).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BaseAcceleration {
+    /// Samples along x.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub x: Vec<f64>,
+    /// Samples along y.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub y: Vec<f64>,
+    /// Samples along z.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub z: Vec<f64>,
+}
+
+/// Most samples a base-motion component may have (10⁶: 2.8 hours at 100 Hz).
+pub const MAX_RECORD_SAMPLES: usize = 1_000_000;
 
 impl LoadsSpec {
     /// True when nothing is loaded (no water, no seismic coefficient, no force, no bolt).
@@ -169,7 +218,44 @@ pub(super) fn validate(scene: &Scene, loads: &LoadsSpec) -> R {
             }
         }
     }
+    if let Some(b) = &loads.base_motion {
+        validate_base_motion(scene, b)?;
+    }
     validate_bolts(scene, loads)
+}
+
+fn validate_base_motion(scene: &Scene, b: &BaseMotionSpec) -> R {
+    positive("loads.base_motion.dt", b.dt)?;
+    finite("loads.base_motion.scale", b.scale)?;
+    let a = &b.acceleration;
+    for (name, samples) in [("x", &a.x), ("y", &a.y), ("z", &a.z)] {
+        let path = format!("loads.base_motion.acceleration.{name}");
+        if samples.len() > MAX_RECORD_SAMPLES {
+            return Err(invalid(
+                path,
+                format!(
+                    "{} samples, more than the {MAX_RECORD_SAMPLES} a record may have",
+                    samples.len()
+                ),
+            ));
+        }
+        if let Some(i) = samples.iter().position(|x| !x.is_finite()) {
+            return Err(invalid(format!("{path}[{i}]"), "must be a finite number"));
+        }
+    }
+    if a.x.is_empty() && a.y.is_empty() && a.z.is_empty() {
+        return Err(invalid(
+            "loads.base_motion.acceleration",
+            "give samples for at least one of x, y, z",
+        ));
+    }
+    if scene.control.analysis == super::Analysis::Fos {
+        return Err(invalid(
+            "loads.base_motion",
+            "a factor-of-safety search is static: use loads.seismic for a pseudo-static coefficient",
+        ));
+    }
+    Ok(())
 }
 
 fn validate_water(scene: &Scene, w: &WaterSpec) -> R {

@@ -11,7 +11,10 @@ mod validate;
 
 pub use crate::contact::LpRule;
 pub use error::{SceneError, SceneErrorKind};
-pub use loads::{BoltSpec, ForceSpec, LoadsSpec, SeismicSpec, WaterSpec};
+pub use loads::{
+    BaseAcceleration, BaseMotionSpec, BoltSpec, ForceSpec, LoadsSpec, SeismicSpec, WaterSpec,
+    MAX_RECORD_SAMPLES,
+};
 pub use validate::{block_polyhedron, MAX_LP_REFINE};
 
 use serde::{Deserialize, Serialize};
@@ -592,11 +595,19 @@ impl Scene {
     pub fn initial(&self) -> Initial {
         match self.control.initial {
             Some(i) => i,
-            None if self.slope.is_some() || self.control.analysis == Analysis::Fos => {
+            None if self.slope.is_some()
+                || self.control.analysis == Analysis::Fos
+                || self.base_motion().is_some() =>
+            {
                 Initial::Equilibrium
             }
             None => Initial::AtRest,
         }
+    }
+
+    /// The scene's base-motion record (`loads.base_motion`), if any.
+    pub fn base_motion(&self) -> Option<&BaseMotionSpec> {
+        self.loads.as_ref()?.base_motion.as_ref()
     }
 
     /// The canonical JSON form (keys sorted, no whitespace) used for hashing.

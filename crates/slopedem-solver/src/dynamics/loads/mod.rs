@@ -38,8 +38,13 @@ pub struct Loads {
     pub water: Water,
     /// Point loads and bolts.
     pub anchors: Anchors,
-    /// Work done by water, point loads and bolts since the start, J.
+    /// Work done by point loads, bolts and the base motion's inertial force since the start
+    /// (the water's is per contact, [`Water::work`]), J.
     pub work: f64,
+    /// The base-motion record (`loads.base_motion`), when the scene has one.
+    pub base: Option<crate::loads::BaseRecord>,
+    /// The base's acceleration at the current step, m/s² (the free blocks feel −m·a).
+    pub base_now: [f64; 3],
 }
 
 /// The pore-pressure resultants of every contact (module docs); empty without water.

@@ -62,6 +62,7 @@ pub(crate) fn build_loads(
     };
     let mut loads = Loads {
         seismic: seismic_acceleration(site.scene),
+        base: crate::loads::BaseRecord::of(site.scene),
         ..Default::default()
     };
     if !water.is_empty() {
