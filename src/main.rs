@@ -1,6 +1,6 @@
 //! The `slopedem` binary: a thin command line over the library.
 //!
-//! - `slopedem run SCENE.json [--out RESULT.json] [--threads N]`
+//! - `slopedem run SCENE.json [--out RESULT.json] [--threads N] [--geometry GEOMETRY.json]`
 //! - `slopedem serve [--db PATH] [--bind ADDR] [--workers N] ...`
 //! - `slopedem bench ...`
 
@@ -55,6 +55,36 @@ struct RunArgs {
     /// Solver threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// Also write every block's polyhedron at set-up here (the geometry document, contract
+    /// 1.1 §5, as `GET /v1/jobs/{id}/geometry` gives it).
+    #[arg(long)]
+    geometry: Option<std::path::PathBuf>,
+}
+
+/// Writes the geometry document to a file when set-up has assembled the blocks.
+struct GeometryWriter {
+    path: Option<std::path::PathBuf>,
+    error: Option<String>,
+}
+
+impl slopedem_solver::analysis::Observer for GeometryWriter {
+    fn wants_geometry(&self) -> bool {
+        self.path.is_some()
+    }
+
+    fn on_geometry(&mut self, geometry: &slopedem_solver::geometry::GeometryDoc) {
+        let Some(path) = &self.path else { return };
+        let written = std::fs::File::create(path).and_then(|f| {
+            use std::io::Write;
+            let mut out = std::io::BufWriter::new(f);
+            serde_json::to_writer(&mut out, geometry)?;
+            out.write_all(b"\n")?;
+            out.flush()
+        });
+        if let Err(e) = written {
+            self.error = Some(format!("cannot write {}: {e}", path.display()));
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -130,11 +160,11 @@ fn run(args: RunArgs) -> ExitCode {
         threads: args.threads,
         max_wall_seconds: None,
     };
-    let result = match slopedem_solver::analysis::run(
-        scene,
-        &options,
-        &mut slopedem_solver::analysis::NoObserver,
-    ) {
+    let mut geometry = GeometryWriter {
+        path: args.geometry.clone(),
+        error: None,
+    };
+    let result = match slopedem_solver::analysis::run(scene, &options, &mut geometry) {
         Ok(r) => r,
         Err(slopedem_solver::analysis::RunError::Scene(e)) => {
             eprintln!("slopedem run: scene rejected: {e}");
@@ -145,6 +175,10 @@ fn run(args: RunArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    if let Some(e) = geometry.error {
+        eprintln!("slopedem run: {e}");
+        return ExitCode::FAILURE;
+    }
     // Streamed to the destination: a million-block result is ~430 MB of text, not held whole.
     let written = match &args.out {
         Some(path) => std::fs::File::create(path).and_then(|f| write_result(&result, f)),

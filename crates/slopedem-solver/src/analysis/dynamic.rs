@@ -66,9 +66,21 @@ pub struct Prepared {
 /// rest is kept in [`Prepared::scene`]. A slope's kinematic check reads the assembly first
 /// (the same blocks and contact faces), then set-up ([`crate::dynamics::build_model`])
 /// consumes it.
-pub fn prepare(mut scene: Scene) -> Result<Prepared, RunError> {
+pub fn prepare(scene: Scene) -> Result<Prepared, RunError> {
+    prepare_observed(scene, &mut super::NoObserver)
+}
+
+/// [`prepare`], showing the assembled geometry to `observer` when it asks for it
+/// ([`Observer::wants_geometry`]).
+pub fn prepare_observed(
+    mut scene: Scene,
+    observer: &mut dyn Observer,
+) -> Result<Prepared, RunError> {
     let t0 = Instant::now();
     let assembly = crate::assembly::assemble(&mut scene)?;
+    if observer.wants_geometry() {
+        observer.on_geometry(&crate::geometry::GeometryDoc::of(&assembly));
+    }
     let kinematics = super::kinematics::report(&scene, &assembly);
     let mut built = crate::dynamics::build_model(&scene, assembly, None)?;
     if scene.initial() == Initial::Equilibrium {
@@ -154,7 +166,7 @@ pub(super) fn run_dynamic(
     observer: &mut dyn Observer,
 ) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
-    let p = prepare(scene)?;
+    let p = prepare_observed(scene, observer)?;
     let mut rule = SceneStop::new(p.scene.control.stop);
     let sim = Simulation::new(p.built, p.dt);
     let run = drive(&p.scene, sim, &mut rule, 0, options, observer, t0)?;

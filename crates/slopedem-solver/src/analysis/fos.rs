@@ -17,7 +17,7 @@
 //! the least-loaded lumped points fail first and the factor measures progressive failure
 //! instead. The dynamic analysis keeps the contract's rule.
 
-use super::dynamic::{drive, prepare, result_document, Prepared, Run};
+use super::dynamic::{drive, prepare_observed, result_document, Prepared, Run};
 use super::stop::{displacement, RestScale, TrialStop};
 use super::{Control, Observer, Progress, RunError, RunOptions};
 use crate::dynamics::{Built, Simulation, StrengthLoss};
@@ -88,7 +88,7 @@ pub(super) fn run_fos(
         warnings: setup_warnings,
         setup_seconds,
         kinematics,
-    } = prepare(scene)?;
+    } = prepare_observed(scene, observer)?;
     built.plan.strength_loss = StrengthLoss::Never;
     warnings.extend(setup_warnings);
     if let Some(st) = &built.start {

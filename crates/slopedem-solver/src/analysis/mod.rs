@@ -12,6 +12,7 @@ pub mod fos;
 pub mod kinematics;
 pub mod stop;
 
+use crate::geometry::GeometryDoc;
 use crate::result::{EnergyRecord, ResultDoc};
 use crate::scene::Analysis;
 use crate::scene::{Scene, SceneError};
@@ -53,6 +54,14 @@ pub trait Observer: Send {
     fn on_step(&mut self, _progress: &Progress) -> Control {
         Control::Continue
     }
+    /// Whether [`Observer::on_geometry`] should be called (building the document costs a
+    /// pass over every polyhedron, so only observers that store it ask for it).
+    fn wants_geometry(&self) -> bool {
+        false
+    }
+    /// Every block's polyhedron at set-up (contract 1.1 §5), once per run, after the blocks
+    /// are assembled and before the model is built.
+    fn on_geometry(&mut self, _geometry: &GeometryDoc) {}
 }
 
 /// An observer that ignores everything.

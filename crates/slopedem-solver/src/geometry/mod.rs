@@ -3,6 +3,9 @@
 //! slope cutter. Pure geometry: no physics, no I/O.
 
 pub mod cut;
+pub mod document;
+
+pub use document::{BlockGeometry, GeometryDoc};
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
