@@ -243,6 +243,7 @@ pub async fn bench_energy_store_on(
                 kinetic: 0.0,
                 bracket: None,
             },
+            geometry: None,
         };
         store.record_progress(&job.lease, &batch).await?;
         step = end;

@@ -43,6 +43,14 @@ pub enum ApiError {
         /// The id as given.
         id: String,
     },
+    /// No embedded asset or example scene has this name.
+    #[error("no {what} named {name:?}")]
+    NameNotFound {
+        /// What was looked for ("asset", "example").
+        what: &'static str,
+        /// The name as given.
+        name: String,
+    },
     /// No route matches the request path.
     #[error("no route {path}; see /openapi.yaml")]
     RouteNotFound {
@@ -111,6 +119,14 @@ pub enum ApiError {
         /// The last step stored.
         reached: u64,
     },
+    /// The geometry asked for before the job's set-up has assembled its blocks.
+    #[error("job {id} is {status} and its set-up has not stored the geometry (yet); it is available once set-up is done")]
+    GeometryNotReady {
+        /// Job id.
+        id: String,
+        /// Its status.
+        status: &'static str,
+    },
     /// A bearer token is required and was missing or wrong.
     #[error("missing or wrong bearer token: send Authorization: Bearer <token>")]
     Unauthorized,
@@ -170,11 +186,14 @@ impl ApiError {
             | ApiError::InvalidHeader { .. } => StatusCode::BAD_REQUEST,
             ApiError::InvalidScene { .. } => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
-            ApiError::JobNotFound { .. } | ApiError::RouteNotFound { .. } => StatusCode::NOT_FOUND,
+            ApiError::JobNotFound { .. }
+            | ApiError::NameNotFound { .. }
+            | ApiError::RouteNotFound { .. } => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::JobFinished { .. }
             | ApiError::IdempotencyConflict { .. }
             | ApiError::NotReady { .. }
+            | ApiError::GeometryNotReady { .. }
             | ApiError::StepNotReached { .. } => StatusCode::CONFLICT,
             ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
             ApiError::UnsupportedMediaType { .. } => StatusCode::UNSUPPORTED_MEDIA_TYPE,
@@ -192,6 +211,7 @@ impl ApiError {
             ApiError::InvalidScene { .. } => "invalid_scene",
             ApiError::PayloadTooLarge { .. } => "payload_too_large",
             ApiError::JobNotFound { .. } => "job_not_found",
+            ApiError::NameNotFound { .. } => "not_found",
             ApiError::RouteNotFound { .. } => "route_not_found",
             ApiError::MethodNotAllowed { .. } => "method_not_allowed",
             ApiError::InvalidParameter { .. } => "invalid_parameter",
@@ -199,6 +219,7 @@ impl ApiError {
             ApiError::JobFinished { .. } => "job_finished",
             ApiError::IdempotencyConflict { .. } => "idempotency_key_reused",
             ApiError::NotReady { .. } => "result_not_ready",
+            ApiError::GeometryNotReady { .. } => "geometry_not_ready",
             ApiError::StepNotReached { .. } => "step_not_reached",
             ApiError::Unauthorized => "unauthorized",
             ApiError::UnsupportedMediaType { .. } => "unsupported_media_type",
@@ -220,8 +241,10 @@ impl ApiError {
             ApiError::UnsupportedMediaType { .. } => Some("Content-Type"),
             ApiError::JobNotFound { .. }
             | ApiError::JobFinished { .. }
-            | ApiError::NotReady { .. } => Some("id"),
+            | ApiError::NotReady { .. }
+            | ApiError::GeometryNotReady { .. } => Some("id"),
             ApiError::InvalidParameter { name, .. } => Some(name),
+            ApiError::NameNotFound { .. } => Some("name"),
             ApiError::InvalidHeader { name, .. } => Some(name),
             ApiError::IdempotencyConflict { .. } => Some("Idempotency-Key"),
             ApiError::StepNotReached { .. } => Some("step"),

@@ -261,6 +261,9 @@ pub struct ProgressBatch {
     pub slide_flags: Vec<SlideTransition>,
     /// Progress now.
     pub progress: JobProgress,
+    /// The geometry document (JSON text), in the first batch after set-up assembled the
+    /// blocks.
+    pub geometry: Option<std::sync::Arc<str>>,
 }
 
 /// Whether a worker still holds its job after a flush.
@@ -435,6 +438,9 @@ pub trait JobStore: Send + Sync + 'static {
 
     /// The result summary (JSON text: the result document without energy and blocks).
     fn result_summary(&self, id: Uuid) -> StoreFuture<'_, Option<String>>;
+
+    /// The geometry document of a job (JSON text), once its worker has stored it.
+    fn geometry(&self, id: Uuid) -> StoreFuture<'_, Option<String>>;
 
     /// Closes the store (waits for open connections to be returned).
     fn close(&self) -> StoreFuture<'_, ()>;

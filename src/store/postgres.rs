@@ -443,6 +443,16 @@ impl PgStore {
         };
         insert_energy(&mut tx, lease.key, &batch.energy).await?;
         insert_slide_flags(&mut tx, lease.key, &batch.slide_flags).await?;
+        if let Some(doc) = &batch.geometry {
+            sqlx::query(
+                "INSERT INTO geometry (job, document) VALUES ($1, $2) \
+                 ON CONFLICT (job) DO UPDATE SET document = excluded.document",
+            )
+            .bind(lease.key)
+            .bind(&**doc)
+            .execute(&mut *tx)
+            .await?;
+        }
         tx.commit().await?;
         Ok(LeaseState::Held { cancel_requested })
     }
@@ -857,6 +867,17 @@ impl JobStore for PgStore {
         Box::pin(self.do_result_text(id, true))
     }
 
+    fn geometry(&self, id: Uuid) -> StoreFuture<'_, Option<String>> {
+        Box::pin(async move {
+            Ok(sqlx::query_scalar(
+                "SELECT document FROM geometry WHERE job = (SELECT seq FROM jobs WHERE id = $1::uuid)",
+            )
+            .bind(id.to_string())
+            .fetch_optional(&self.pool)
+            .await?)
+        })
+    }
+
     fn close(&self) -> StoreFuture<'_, ()> {
         Box::pin(async move {
             self.pool.close().await;
@@ -873,6 +894,7 @@ async fn clear_history(tx: &mut Tx, keys: &[i64]) -> Result<(), StoreError> {
         "DELETE FROM slide_flags WHERE job = ANY($1)",
         "DELETE FROM blocks WHERE job = ANY($1)",
         "DELETE FROM results WHERE job = ANY($1)",
+        "DELETE FROM geometry WHERE job = ANY($1)",
         "UPDATE jobs SET progress_trial = 0, progress_step = 0, progress_time = 0.0, progress_kinetic = 0.0, \
          progress_bracket_lo = NULL, progress_bracket_hi = NULL WHERE seq = ANY($1)",
     ] {

@@ -272,6 +272,16 @@ impl SqliteStore {
         };
         insert_energy(&mut tx, lease.key, &batch.energy).await?;
         insert_slide_flags(&mut tx, lease.key, &batch.slide_flags).await?;
+        if let Some(doc) = &batch.geometry {
+            sqlx::query(
+                "INSERT INTO geometry (job, document) VALUES (?1, ?2) \
+                 ON CONFLICT (job) DO UPDATE SET document = excluded.document",
+            )
+            .bind(lease.key)
+            .bind(&**doc)
+            .execute(&mut *tx)
+            .await?;
+        }
         tx.commit().await?;
         Ok(LeaseState::Held { cancel_requested })
     }
@@ -596,6 +606,9 @@ impl SqliteStore {
             ResultColumn::Summary => {
                 "SELECT summary FROM results WHERE job = (SELECT seq FROM jobs WHERE id = ?1)"
             }
+            ResultColumn::Geometry => {
+                "SELECT document FROM geometry WHERE job = (SELECT seq FROM jobs WHERE id = ?1)"
+            }
         };
         Ok(sqlx::query_scalar(sql)
             .bind(id.to_string())
@@ -608,6 +621,7 @@ impl SqliteStore {
 enum ResultColumn {
     Document,
     Summary,
+    Geometry,
 }
 
 impl JobStore for SqliteStore {
@@ -713,6 +727,10 @@ impl JobStore for SqliteStore {
         Box::pin(self.do_result_text(id, ResultColumn::Summary))
     }
 
+    fn geometry(&self, id: Uuid) -> StoreFuture<'_, Option<String>> {
+        Box::pin(self.do_result_text(id, ResultColumn::Geometry))
+    }
+
     fn close(&self) -> StoreFuture<'_, ()> {
         Box::pin(async move {
             self.pool.close().await;
@@ -730,6 +748,7 @@ async fn clear_history(tx: &mut Tx, key: i64) -> Result<(), StoreError> {
         "DELETE FROM slide_flags WHERE job = ?1",
         "DELETE FROM blocks WHERE job = ?1",
         "DELETE FROM results WHERE job = ?1",
+        "DELETE FROM geometry WHERE job = ?1",
     ] {
         sqlx::query(sql).bind(key).execute(&mut **tx).await?;
     }

@@ -375,6 +375,7 @@ async fn finish_done(store: &DynStore, lease: &crate::store::Lease, doc: ResultD
                 kinetic: 0.0,
                 bracket: None,
             },
+            geometry: None,
         };
         if let Err(e) = store.record_progress(lease, &batch).await {
             requeue(

@@ -4,6 +4,7 @@
 
 use crate::store::{JobProgress, ProgressBatch, SlideTransition};
 use slopedem_solver::analysis::{Control, Observer, Progress};
+use slopedem_solver::geometry::GeometryDoc;
 use slopedem_solver::result::EnergyRecord;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
@@ -176,6 +177,22 @@ impl Observer for JobObserver {
             block_id: id.to_string(),
             sliding,
         });
+    }
+
+    fn wants_geometry(&self) -> bool {
+        true
+    }
+
+    /// Serialised here, on the solver's thread, and flushed at once so the geometry route
+    /// answers as soon as set-up has assembled the blocks.
+    fn on_geometry(&mut self, geometry: &GeometryDoc) {
+        match serde_json::to_string(geometry) {
+            Ok(text) => {
+                self.batch.geometry = Some(text.into());
+                self.flush();
+            }
+            Err(e) => tracing::warn!(error = %e, "geometry document not stored"),
+        }
     }
 
     fn on_step(&mut self, progress: &Progress) -> Control {

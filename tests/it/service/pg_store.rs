@@ -48,6 +48,7 @@ fn batch(steps: std::ops::Range<u64>) -> ProgressBatch {
             step: steps.end,
             ..JobProgress::default()
         },
+        geometry: None,
     }
 }
 

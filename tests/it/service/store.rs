@@ -43,6 +43,7 @@ fn batch(steps: std::ops::Range<u64>) -> ProgressBatch {
             kinetic: 0.0,
             bracket: None,
         },
+        geometry: None,
     }
 }
 
