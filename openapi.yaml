@@ -13,7 +13,8 @@ info:
     it is null when no single field is at fault.
 
     When the server runs with `--api-token` (or `SLOPEDEM_API_TOKEN`), every `/v1` route
-    requires `Authorization: Bearer <token>`; `/healthz` and `/openapi.yaml` stay open.
+    requires `Authorization: Bearer <token>`; `/healthz`, `/openapi.yaml` and the browser view (`/`, `/jobs/{job}`,
+    `/assets/{name}`, `/examples`, `/examples/{name}`) stay open.
 
     Query parameters are checked strictly: an unknown or repeated parameter is a 400 naming it.
 
@@ -41,6 +42,7 @@ tags:
   - name: jobs
   - name: results
   - name: service
+  - name: browser
 
 paths:
   /v1/jobs:
@@ -292,14 +294,59 @@ paths:
       tags: [results]
       operationId: getJobBlocks
       summary: Final state of every block, once done
+      description: |
+        `format=json` (the default) gives the `BlockList`. `format=f32` gives the same blocks
+        in the same order as little-endian 32-bit floats, 10 per block (40 bytes: 4 MB for
+        10^5 blocks, where the JSON is about 40 MB), for drawing large jobs:
+        displacement x, y, z (m), rotation vector x, y, z (rad), velocity x, y, z (m/s), and
+        flags (bit 0 sliding, bit 1 fixed, as a float). Block `i` is block `i` of the geometry
+        document. The headers `X-Block-Count` and `X-Floats-Per-Block` (10) describe it.
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+        - name: format
+          in: query
+          required: false
+          schema: { type: string, enum: [json, f32] }
+      responses:
+        "200":
+          description: The blocks in scene order.
+          headers:
+            X-Block-Count:
+              description: Number of blocks (format=f32).
+              schema: { type: integer }
+            X-Floats-Per-Block:
+              description: Floats per block, 10 (format=f32).
+              schema: { type: integer }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/BlockList" }
+            application/octet-stream:
+              schema: { type: string, format: binary }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
+
+  /v1/jobs/{id}/geometry:
+    get:
+      tags: [results]
+      operationId: getJobGeometry
+      summary: Every block's polyhedron at set-up, in the world frame (contract 1.1 §5)
+      description: |
+        Stored by the worker as soon as set-up has assembled the blocks (generated slope
+        blocks included), so it is readable while the job runs; 409 `geometry_not_ready`
+        before that (queued, or a set-up that failed). Blocks are in the result's block order.
+        `slopedem run SCENE --geometry FILE` writes the same document.
       parameters:
         - $ref: "#/components/parameters/JobId"
       responses:
         "200":
-          description: The blocks in scene order.
+          description: The geometry document.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/BlockList" }
+              schema: { $ref: "#/components/schemas/Geometry" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
@@ -358,6 +405,120 @@ paths:
             application/json:
               schema: { $ref: "#/components/schemas/Health" }
         "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
+
+  /:
+    get:
+      tags: [browser]
+      operationId: browserHome
+      summary: The browser view, home page (no token needed)
+      description: |
+        The job list (status filter, cursor pages, live refresh), the submit form (a scene
+        file or an example) and cancel. A static page embedded in the binary: it reads
+        nothing from the store itself and calls the /v1 API from the browser, asking for the
+        bearer token when one is needed (kept in sessionStorage). It loads nothing from
+        outside the service (its Content-Security-Policy is 'self').
+      security: []
+      responses:
+        "200":
+          description: The page.
+          content:
+            text/html: { schema: { type: string } }
+        default: { $ref: "#/components/responses/ConnectionError" }
+
+  /jobs/{job}:
+    get:
+      tags: [browser]
+      operationId: browserJob
+      summary: The browser view of one job (no token needed)
+      description: |
+        Energy and sliding-block charts, the factor-of-safety trials, the 3D view of the
+        blocks, the picked block's state, the kinematic check with its stereonet, downloads.
+        The same static page as `/` for any `job`: whether the job exists is learnt by the
+        page through the authenticated API.
+      security: []
+      parameters:
+        - name: job
+          in: path
+          required: true
+          schema: { type: string }
+      responses:
+        "200":
+          description: The page.
+          content:
+            text/html: { schema: { type: string } }
+        default: { $ref: "#/components/responses/ConnectionError" }
+
+  /assets/{name}:
+    get:
+      tags: [browser]
+      operationId: browserAsset
+      summary: A script or style sheet of the browser view (no token needed)
+      description: |
+        `app.js`, `charts.js`, `view3d.js`, `stereonet.js`, `app.css`, and three.js 0.187.0
+        (`three.module.js`, `three.core.js`, `OrbitControls.js`, `three-LICENSE.txt`), all
+        embedded in the binary.
+      security: []
+      parameters:
+        - name: name
+          in: path
+          required: true
+          schema: { type: string }
+      responses:
+        "200":
+          description: The asset.
+          content:
+            text/javascript: { schema: { type: string } }
+            text/css: { schema: { type: string } }
+            text/plain: { schema: { type: string } }
+        "404":
+          description: No asset of that name (`not_found`).
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Error" }
+        default: { $ref: "#/components/responses/ConnectionError" }
+
+  /examples:
+    get:
+      tags: [browser]
+      operationId: listExamples
+      summary: Names of the example scenes (examples/*.json), embedded (no token needed)
+      security: []
+      responses:
+        "200":
+          description: The names.
+          content:
+            application/json:
+              schema:
+                type: object
+                additionalProperties: false
+                required: [examples]
+                properties:
+                  examples: { type: array, items: { type: string } }
+        default: { $ref: "#/components/responses/ConnectionError" }
+
+  /examples/{name}:
+    get:
+      tags: [browser]
+      operationId: getExample
+      summary: One example scene document, as in examples/NAME.json (no token needed)
+      security: []
+      parameters:
+        - name: name
+          in: path
+          required: true
+          description: The name, with or without `.json`.
+          schema: { type: string }
+      responses:
+        "200":
+          description: The scene document.
+          content:
+            application/json: { schema: { type: object } }
+        "404":
+          description: No example of that name (`not_found`).
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Error" }
         default: { $ref: "#/components/responses/ConnectionError" }
 
   /openapi.yaml:
@@ -481,7 +642,8 @@ components:
         The request conflicts with the job's state: cancelling a finished job (`job_finished`),
         an `Idempotency-Key` reused with another body (`idempotency_key_reused`), results of a
         job that is not done (`result_not_ready`), slide flags at a step not reached yet
-        (`step_not_reached`).
+        (`step_not_reached`), the geometry of a job whose set-up has not stored it
+        (`geometry_not_ready`).
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
@@ -563,6 +725,8 @@ components:
                 - idempotency_key_reused
                 - result_not_ready
                 - step_not_reached
+                - geometry_not_ready
+                - not_found
                 - unauthorized
                 - storage_error
                 - internal
@@ -739,6 +903,35 @@ components:
         rounds: { type: integer, minimum: 0 }
         sliding_blocks: { type: array, items: { type: string }, description: "Blocks the joints cannot hold: they start balanced but for their acceleration." }
         error: { type: string, description: "Why no equilibrium was found (singular or ill-conditioned system); the run starts at rest." }
+
+    Geometry:
+      type: object
+      additionalProperties: false
+      required: [blocks]
+      description: Every block's polyhedron at set-up, world frame, m (contract 1.1 §5).
+      properties:
+        blocks:
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [id, fixed, centroid, vertices, faces]
+            properties:
+              id: { type: string }
+              fixed: { type: boolean }
+              centroid:
+                description: Centre of mass (uniform density), m; the point `displacement` moves and `rotation` turns about (slopedem's addition).
+                type: array
+                items: { type: number }
+                minItems: 3
+                maxItems: 3
+              vertices:
+                type: array
+                items: { type: array, items: { type: number }, minItems: 3, maxItems: 3 }
+              faces:
+                description: Vertex indices, counter-clockwise seen from outside.
+                type: array
+                items: { type: array, items: { type: integer, minimum: 0 }, minItems: 3 }
 
     BlockList:
       type: object

@@ -13,6 +13,7 @@ pub mod params;
 mod results;
 mod series;
 pub mod views;
+mod web;
 
 pub use error::ApiError;
 
@@ -117,7 +118,7 @@ impl Routes {
 
 fn build() -> (Router<AppState>, Router<AppState>, Vec<RouteSpec>) {
     let v1 = results::routes(series::routes(jobs::routes(Routes::new(true))));
-    let open = meta::routes(Routes::new(false));
+    let open = web::routes(meta::routes(Routes::new(false)));
     let mut table = v1.table;
     table.extend(open.table);
     (v1.router, open.router, table)

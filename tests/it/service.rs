@@ -4,8 +4,10 @@
 //! checked against openapi.yaml by the harness.
 
 mod bad_input;
+mod browser;
 mod faults;
 mod generated_client;
+mod geometry;
 mod harness;
 mod hygiene;
 mod lifecycle;

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 /// Joint-set spacing that gives about 10,000 blocks in [`slope_scene`]; the block count
 /// scales as spacing⁻³.
-const SPACING_FOR_10K: f64 = 1.45;
+pub const SPACING_FOR_10K: f64 = 1.45;
 
 /// The benchmark slope: a 60 × 20 × 40 m domain, crest at z = 40 from x = 0 to 20, a 1.5:1
 /// face down to a toe bench at z = 10 from x = 40; three joint sets (35/090, 80/270, 75/010),
