@@ -67,8 +67,10 @@ export class SlopeView {
     doc.blocks.forEach((b, i) => (b.fixed ? fixed : free).push(i));
     this.free = mergeBlocks(doc, free);
     this.fixed = mergeBlocks(doc, fixed);
-    this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
-    this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+    // Large jobs: no multisampling and one sample a CSS pixel, so a frame stays cheap.
+    const large = doc.blocks.length > 20000;
+    this.renderer = new THREE.WebGLRenderer({ antialias: !large, preserveDrawingBuffer: true });
+    this.renderer.setPixelRatio(large ? 1 : Math.min(window.devicePixelRatio || 1, 2));
     this.renderer.setClearColor(0xfafbfc);
     container.appendChild(this.renderer.domElement);
     this.scene = new THREE.Scene();

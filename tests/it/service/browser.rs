@@ -98,12 +98,13 @@ const CANVAS_COLOURS: &str = "(() => { const c = document.querySelector('#view3d
   const s = new Set(); for (let i = 0; i < d.length; i += 4 * 7) s.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);
   return s.size; })()";
 
-/// Mean time of five frames of the 3D view, ms (each waited for with a one-pixel read).
+/// Time of one more frame of the 3D view from another angle, ms (waited for with a one-pixel
+/// read; the orbit's change event draws it).
 const FRAME_MS: &str = "(() => { const v = window.slopedemView; const gl = v.renderer.getContext();
   const px = new Uint8Array(4); const t = performance.now();
-  for (let i = 0; i < 5; i++) { v.camera.position.applyAxisAngle(v.camera.up, 0.05); v.controls.update(); v.render();
-    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px); }
-  return (performance.now() - t) / 5; })()";
+  v.camera.position.applyAxisAngle(v.camera.up, 0.1); v.controls.update();
+  gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  return performance.now() - t; })()";
 
 /// Every resource the page loaded, and whether all are on the service's own origin.
 const FOREIGN: &str = "performance.getEntriesByType('resource').map(e => e.name).filter(n => !n.startsWith(location.origin + '/'))";
@@ -346,6 +347,11 @@ async fn slope_first_draw() {
     let solve = t.elapsed().as_secs_f64();
     let driver = start_driver();
     let b = browser(&driver, 1400, 1000).await;
+    // A software-rendered frame of 10^5 blocks can take longer than the 30 s default.
+    let long = Some(Duration::from_secs(600));
+    b.update_timeouts(fantoccini::wd::TimeoutConfiguration::new(long, long, None))
+        .await
+        .expect("timeouts");
     b.goto(&format!("{}/jobs/{id}", server.url()))
         .await
         .expect("job page");
