@@ -72,3 +72,43 @@ async fn geometry_before_set_up_is_409_and_after_it_is_every_block(db: TestDb) {
 }
 
 crate::both_stores!(geometry_before_set_up_is_409_and_after_it_is_every_block,);
+
+/// `slopedem run SCENE --geometry FILE` writes the document the service serves.
+#[test]
+fn slopedem_run_writes_the_same_geometry_document() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scene = dir.path().join("planar-slope.json");
+    std::fs::write(&scene, PLANAR_SLOPE).expect("write scene");
+    let geometry = dir.path().join("geometry.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem"))
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(dir.path().join("result.json"))
+        .arg("--geometry")
+        .arg(&geometry)
+        .output()
+        .expect("slopedem run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&geometry).expect("geometry written");
+    let doc: slopedem_solver::geometry::GeometryDoc = serde_json::from_str(&text).expect("typed");
+    let mut parsed = slopedem_solver::scene::parse_scene(PLANAR_SLOPE).expect("scene");
+    let assembly = slopedem_solver::assembly::assemble(&mut parsed).expect("assembles");
+    assert_eq!(doc, slopedem_solver::geometry::GeometryDoc::of(&assembly));
+    // An unwritable path fails the run and says why.
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem"))
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(dir.path().join("result2.json"))
+        .arg("--geometry")
+        .arg(dir.path().join("no-such-dir/geometry.json"))
+        .output()
+        .expect("slopedem run");
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("cannot write"));
+}
