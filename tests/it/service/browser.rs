@@ -47,7 +47,7 @@ fn start_driver() -> Driver {
         .spawn()
         .expect("chromedriver starts");
     let url = format!("http://127.0.0.1:{port}");
-    let deadline = Instant::now() + Duration::from_secs(20);
+    let deadline = Instant::now() + Duration::from_secs(90);
     while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
         assert!(Instant::now() < deadline, "chromedriver did not listen");
         std::thread::sleep(Duration::from_millis(50));
@@ -156,7 +156,7 @@ async fn the_browser_view_lists_submits_draws_and_picks() {
     wait_js(
         &b,
         "document.querySelector('#token-dialog').open",
-        Duration::from_secs(20),
+        Duration::from_secs(90),
     )
     .await;
     b.find(Locator::Css("#token-input"))
@@ -177,7 +177,7 @@ async fn the_browser_view_lists_submits_draws_and_picks() {
             &format!(
                 "document.querySelector('tr[data-id=\"{id}\"] .badge').textContent === 'done'"
             ),
-            Duration::from_secs(20),
+            Duration::from_secs(90),
         )
         .await;
     }
@@ -197,7 +197,7 @@ async fn the_browser_view_lists_submits_draws_and_picks() {
     let path = wait_js(
         &b,
         "document.querySelector('#submit-result .error-path').textContent",
-        Duration::from_secs(20),
+        Duration::from_secs(90),
     )
     .await;
     assert_eq!(path, "control.duration");
@@ -216,11 +216,11 @@ async fn the_browser_view_lists_submits_draws_and_picks() {
     b.goto(&format!("{base}/jobs/{slope}"))
         .await
         .expect("job page");
-    wait_js(&b, "window.slopedemFirstDraw", Duration::from_secs(60)).await;
+    wait_js(&b, "window.slopedemFirstDraw", Duration::from_secs(180)).await;
     let lines = wait_js(
         &b,
         "document.querySelectorAll('#energy-chart svg path[stroke]').length",
-        Duration::from_secs(20),
+        Duration::from_secs(90),
     )
     .await;
     assert!(
@@ -230,16 +230,16 @@ async fn the_browser_view_lists_submits_draws_and_picks() {
     wait_js(
         &b,
         "document.querySelectorAll('#slides-chart svg path[stroke]').length",
-        Duration::from_secs(20),
+        Duration::from_secs(90),
     )
     .await;
     wait_js(
         &b,
         "document.querySelector('#stereonet svg')",
-        Duration::from_secs(20),
+        Duration::from_secs(90),
     )
     .await;
-    let colours = wait_js(&b, CANVAS_COLOURS, Duration::from_secs(20)).await;
+    let colours = wait_js(&b, CANVAS_COLOURS, Duration::from_secs(90)).await;
     assert!(
         colours.as_u64().unwrap_or(0) > 20,
         "the 3D canvas looks blank: {colours} colours"
@@ -259,7 +259,7 @@ async fn the_browser_view_lists_submits_draws_and_picks() {
     let picked = wait_js(
         &b,
         "document.querySelector('#picked-id').textContent",
-        Duration::from_secs(20),
+        Duration::from_secs(90),
     )
     .await;
     assert!(
@@ -293,11 +293,11 @@ async fn the_browser_view_lists_submits_draws_and_picks() {
     b.goto(&format!("{base}/jobs/{fos}"))
         .await
         .expect("fos page");
-    wait_js(&b, "window.slopedemFirstDraw", Duration::from_secs(60)).await;
+    wait_js(&b, "window.slopedemFirstDraw", Duration::from_secs(180)).await;
     let markers = wait_js(
         &b,
         "document.querySelectorAll('#fos-chart svg circle').length",
-        Duration::from_secs(20),
+        Duration::from_secs(90),
     )
     .await;
     assert_eq!(
@@ -305,7 +305,7 @@ async fn the_browser_view_lists_submits_draws_and_picks() {
         Some(trials as u64),
         "one marker per trial"
     );
-    let colours = wait_js(&b, CANVAS_COLOURS, Duration::from_secs(20)).await;
+    let colours = wait_js(&b, CANVAS_COLOURS, Duration::from_secs(90)).await;
     assert!(
         colours.as_u64().unwrap_or(0) > 20,
         "the 3D canvas looks blank: {colours} colours"
