@@ -9,7 +9,7 @@ use slopedem_solver::result::ResultDoc;
 const G: f64 = 9.81;
 
 /// A 1 m cube (ρ 2600) on a fixed base inclined at `theta_deg` (dipping toward +x, gravity
-/// −z), φ `phi_deg`, kn 1e10; `base` is the `loads.base_motion` object.
+/// −z), φ `phi_deg`, kn 1e10, contact damping 0.3; `base` is the `loads.base_motion` object.
 fn cube_on_incline(theta_deg: f64, phi_deg: f64, duration: f64, base: Value) -> Value {
     let t = theta_deg.to_radians();
     let n = [t.sin(), 0.0, t.cos()];
@@ -26,7 +26,10 @@ fn cube_on_incline(theta_deg: f64, phi_deg: f64, duration: f64, base: Value) -> 
             {"id": "b1", "material": "rock",
              "box": {"center": n.map(|c| 0.5 * c), "size": [1, 1, 1], "rotation": rot}}
         ],
-        "control": {"duration": duration, "record_every": 1, "stop": {"mode": "none"}},
+        // Contact damping settles the elastic rattle of the block on its springs after each
+        // slip (it does not change the rigid-plastic slip, which Mohr–Coulomb caps).
+        "control": {"duration": duration, "record_every": 1, "stop": {"mode": "none"},
+                    "damping": {"contact": 0.3}},
         "loads": {"base_motion": base}
     })
 }
@@ -104,7 +107,7 @@ fn a_rectangular_pulse_on_a_flat_base_gives_newmarks_displacement() {
     };
     let b = r.blocks.iter().find(|b| b.id == "b1").unwrap();
     let got = -b.displacement[0];
-    let stop = slips_of(&r).last().map(|s| s.1).unwrap_or(0.0);
+    let stop = slips_of(&r).first().map(|s| s.1).unwrap_or(0.0);
     println!(
         "pulse: displacement {got:.5} m, Newmark {u:.5} m (ideal step {ideal:.5}); stop {stop:.4} s vs {:.4} s; base {:?}",
         slips[0].1, r.base_motion
@@ -176,7 +179,9 @@ fn zero_base_motion_gives_the_static_run_bit_for_bit() {
     v.as_object_mut().unwrap().remove("loads");
     v["control"]["initial"] = json!("equilibrium");
     let still = run_value(&v, None);
-    let json = |x: &impl serde::Serialize| serde_json::to_string(x).unwrap();
+    fn json(x: &impl serde::Serialize) -> String {
+        serde_json::to_string(x).unwrap()
+    }
     assert_eq!(json(&shaken.blocks), json(&still.blocks));
     assert_eq!(json(&shaken.energy), json(&still.energy));
     assert_eq!(shaken.dt, still.dt);
