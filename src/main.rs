@@ -1,6 +1,7 @@
 //! The `slopedem` binary: a thin command line over the library.
 //!
-//! - `slopedem run SCENE.json [--out RESULT.json] [--threads N] [--geometry GEOMETRY.json]`
+//! - `slopedem run SCENE.json [--out RESULT.json] [--threads N] [--geometry GEOMETRY.json]
+//!   [--record x=FILE ...]`
 //! - `slopedem serve [--db PATH] [--bind ADDR] [--workers N] ...`
 //! - `slopedem bench ...`
 
@@ -59,6 +60,12 @@ struct RunArgs {
     /// 1.1 §5, as `GET /v1/jobs/{id}/geometry` gives it).
     #[arg(long)]
     geometry: Option<std::path::PathBuf>,
+    /// A base-motion component from a text file, `x=FILE`, `y=FILE` or `z=FILE` (repeatable):
+    /// one value per line, or `time,accel` CSV. It fills `loads.base_motion.acceleration.x`
+    /// (…); the scene's `base_motion.dt` and `scale` apply, and a CSV's times give `dt` when
+    /// the scene has none.
+    #[arg(long, value_name = "COMPONENT=FILE")]
+    record: Vec<String>,
 }
 
 /// Writes the geometry document to a file when set-up has assembled the blocks.
@@ -127,11 +134,65 @@ fn write_result(
     out.flush()
 }
 
+/// The scene text with each `--record COMPONENT=FILE` put into `loads.base_motion` (the
+/// scene is then parsed and validated as a whole, so a bad sample is named by its path).
+fn with_records(text: String, records: &[String]) -> Result<String, String> {
+    if records.is_empty() {
+        return Ok(text);
+    }
+    let mut scene: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("the scene is not JSON: {e}"))?;
+    let root = scene
+        .as_object_mut()
+        .ok_or("the scene is not a JSON object")?;
+    let loads = root.entry("loads").or_insert_with(|| serde_json::json!({}));
+    let base = loads
+        .as_object_mut()
+        .ok_or("loads is not an object")?
+        .entry("base_motion")
+        .or_insert_with(|| serde_json::json!({"acceleration": {}}));
+    let base = base
+        .as_object_mut()
+        .ok_or("loads.base_motion is not an object")?;
+    for spec in records {
+        let (component, path) = spec
+            .split_once('=')
+            .filter(|(c, _)| ["x", "y", "z"].contains(c))
+            .ok_or_else(|| format!("{spec:?}: give x=FILE, y=FILE or z=FILE"))?;
+        let file = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+        let rec =
+            slopedem_solver::loads::parse_record(&file).map_err(|e| format!("{path}: {e}"))?;
+        match (rec.dt, base.get("dt").and_then(serde_json::Value::as_f64)) {
+            (Some(dt), Some(given)) if (dt - given).abs() > 1e-9 * given => return Err(format!(
+                "{path}: its times are {dt} s apart, the scene's loads.base_motion.dt is {given} s"
+            )),
+            (Some(dt), None) => {
+                base.insert("dt".into(), dt.into());
+            }
+            _ => {}
+        }
+        let acc = base
+            .entry("acceleration")
+            .or_insert_with(|| serde_json::json!({}))
+            .as_object_mut()
+            .ok_or("loads.base_motion.acceleration is not an object")?;
+        acc.insert(component.into(), rec.samples.into());
+    }
+    Ok(scene.to_string())
+}
+
 fn run(args: RunArgs) -> ExitCode {
     let text = match std::fs::read_to_string(&args.scene) {
         Ok(t) => t,
         Err(e) => {
             eprintln!("slopedem run: cannot read {}: {e}", args.scene.display());
+            return ExitCode::from(2);
+        }
+    };
+    let text = match with_records(text, &args.record) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("slopedem run: --record: {e}");
             return ExitCode::from(2);
         }
     };

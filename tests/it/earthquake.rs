@@ -186,3 +186,78 @@ fn zero_base_motion_gives_the_static_run_bit_for_bit() {
     assert_eq!(json(&shaken.energy), json(&still.energy));
     assert_eq!(shaken.dt, still.dt);
 }
+
+#[test]
+fn bad_records_are_named_by_their_path() {
+    use slopedem_solver::scene::parse_scene;
+    let scene = |base: Value| cube_on_incline(0.0, 30.0, 0.1, base).to_string();
+    let path = |text: String| parse_scene(&text).expect_err("rejected").path;
+    assert_eq!(
+        path(scene(json!({"dt": 0.0, "acceleration": {"x": [0.0, 1.0]}}))),
+        "loads.base_motion.dt"
+    );
+    assert_eq!(
+        path(scene(json!({"dt": 0.01, "acceleration": {}}))),
+        "loads.base_motion.acceleration"
+    );
+    let text = scene(json!({"dt": 0.01, "acceleration": {"x": [0.0, 1.0]}}))
+        .replace("[0.0,1.0]", "[0.0,1e999]");
+    assert!(path(text).starts_with("loads.base_motion.acceleration.x"));
+    let huge = vec![0.0; slopedem_solver::scene::MAX_RECORD_SAMPLES + 1];
+    assert_eq!(
+        path(scene(json!({"dt": 0.01, "acceleration": {"y": huge}}))),
+        "loads.base_motion.acceleration.y"
+    );
+    let mut fos = cube_on_incline(
+        0.0,
+        30.0,
+        0.1,
+        json!({"dt": 0.01, "acceleration": {"x": [1.0]}}),
+    );
+    fos["control"]["analysis"] = json!("fos");
+    assert_eq!(path(fos.to_string()), "loads.base_motion");
+}
+
+#[test]
+fn a_record_file_given_on_the_command_line_runs_as_the_same_samples_in_the_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let samples: Vec<f64> = (0..=100).map(|k| 3.0 * (k as f64 * 0.05).sin()).collect();
+    let csv: String = std::iter::once("time,accel\n".to_string())
+        .chain(
+            samples
+                .iter()
+                .enumerate()
+                .map(|(k, a)| format!("{},{a}\n", k as f64 * 0.001)),
+        )
+        .collect();
+    std::fs::write(dir.path().join("x.csv"), csv).unwrap();
+    let inline = cube_on_incline(
+        0.0,
+        30.0,
+        0.12,
+        json!({"dt": 0.001, "acceleration": {"x": samples}}),
+    );
+    let mut bare = inline.clone();
+    bare.as_object_mut().unwrap().remove("loads");
+    let run = |scene: &Value, extra: &[String]| -> Value {
+        let path = dir.path().join("scene.json");
+        std::fs::write(&path, scene.to_string()).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem"))
+            .arg("run")
+            .arg(&path)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let a = run(&inline, &[]);
+    let file = format!("x={}", dir.path().join("x.csv").display());
+    let b = run(&bare, &["--record".to_string(), file]);
+    assert_eq!(a["blocks"], b["blocks"]);
+    assert_eq!(a["base_motion"], b["base_motion"]);
+}

@@ -338,6 +338,82 @@ impl BaseRecord {
 /// Points per record interval at which [`BaseRecord::peaks`] looks for the peaks.
 const PEAK_POINTS: usize = 8;
 
+/// An acceleration record read from text (`slopedem run --record x=FILE`): one value per
+/// line, or `time,accel` per line (CSV, an optional header line; times equally spaced), `#`
+/// comments and blank lines skipped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TextRecord {
+    /// The sample spacing the times give, s (`None` for one value per line).
+    pub dt: Option<f64>,
+    /// The samples, in the file's unit.
+    pub samples: Vec<f64>,
+}
+
+/// Reads a [`TextRecord`]; errors name the line.
+pub fn parse_record(text: &str) -> Result<TextRecord, String> {
+    let mut times = Vec::new();
+    let mut samples = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let fields: Vec<&str> = line
+            .split([',', ';', '\t', ' '])
+            .filter(|f| !f.is_empty())
+            .collect();
+        let numbers: Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
+        let Ok(numbers) = numbers else {
+            if samples.is_empty() && times.is_empty() {
+                continue; // a header line
+            }
+            return Err(format!("line {}: not a number: {line:?}", n + 1));
+        };
+        match numbers[..] {
+            [a] if times.is_empty() => samples.push(a),
+            [t, a] if times.len() == samples.len() => {
+                times.push(t);
+                samples.push(a);
+            }
+            _ => {
+                return Err(format!(
+                    "line {}: give one value, or time,accel, on every line",
+                    n + 1
+                ))
+            }
+        }
+        if let Some(x) = numbers.iter().find(|x| !x.is_finite()) {
+            return Err(format!("line {}: {x} is not finite", n + 1));
+        }
+    }
+    if samples.is_empty() {
+        return Err("no samples".into());
+    }
+    let dt = match times.len() {
+        0 => None,
+        1 => return Err("a time,accel record needs at least two lines".into()),
+        _ => {
+            let dt = (times[times.len() - 1] - times[0]) / (times.len() - 1) as f64;
+            if !(dt > 0.0) {
+                return Err("times must increase".into());
+            }
+            if let Some(k) = (0..times.len())
+                .find(|&k| ((times[k] - times[0]) - k as f64 * dt).abs() > 1e-6 * dt)
+            {
+                return Err(format!(
+                    "time {} is not on the record's spacing {dt} s: resample it",
+                    times[k]
+                ));
+            }
+            if times[0].abs() > 1e-9 * dt {
+                return Err(format!("the record starts at t = {}, not 0", times[0]));
+            }
+            Some(dt)
+        }
+    };
+    Ok(TextRecord { dt, samples })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -366,5 +442,28 @@ mod tests {
         assert_eq!(r.acceleration(0.05), [2.0, 0.0, 0.0]);
         assert!((r.acceleration(1.05)[0] - 1.0).abs() < 1e-12);
         assert_eq!(r.acceleration(5.0), [0.0; 3]);
+    }
+
+    #[test]
+    fn records_are_read_from_one_value_per_line_or_time_accel_csv() {
+        let one = parse_record("# g\n0.0\n0.1\n\n-0.2\n").unwrap();
+        assert_eq!(
+            one,
+            TextRecord {
+                dt: None,
+                samples: vec![0.0, 0.1, -0.2]
+            }
+        );
+        let csv = parse_record("time,accel\n0,0\n0.01,1.5\n0.02,-1\n").unwrap();
+        assert_eq!(csv.samples, vec![0.0, 1.5, -1.0]);
+        assert!((csv.dt.unwrap() - 0.01).abs() < 1e-15);
+        assert!(parse_record("0,0\n0.01,1\n0.03,2\n")
+            .unwrap_err()
+            .contains("spacing"));
+        assert!(parse_record("0\nx\n").unwrap_err().contains("line 2"));
+        assert!(parse_record("0\n1e999\n")
+            .unwrap_err()
+            .contains("not finite"));
+        assert!(parse_record("").is_err());
     }
 }
