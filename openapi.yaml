@@ -1057,6 +1057,15 @@ components:
                   additionalProperties: { type: number }
             seismic_acceleration: { $ref: "#/components/schemas/Vec3" }
             forces: { type: integer, minimum: 0, description: Number of applied point loads. }
+        base_motion:
+          type: object
+          description: The base-motion record's duration and peaks (present when the scene has one).
+          required: [duration, pga, pgv, pgd]
+          properties:
+            duration: { type: number, description: s }
+            pga: { type: number, description: "m/s²" }
+            pgv: { type: number, description: "m/s" }
+            pgd: { type: number, description: m }
         bolts:
           type: array
           description: Every bolt at the last step.
@@ -1390,6 +1399,26 @@ components:
               block: { type: string }
               force: { $ref: "#/components/schemas/Vec3" }
               point: { anyOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }] }
+        base_motion:
+          type: [object, "null"]
+          description: |
+            The rigid base's acceleration record (contract 1.1 §3): samples × scale, linear
+            between samples, zero after the end; results are relative to the base. At most
+            1,000,000 samples per component; rejected with `analysis: "fos"`. The command line
+            also reads a component from a text file (`slopedem run --record x=FILE`: one value
+            per line or time,accel CSV); the service takes the samples in the scene.
+          additionalProperties: false
+          required: [dt, acceleration]
+          properties:
+            dt: { type: number, exclusiveMinimum: 0, description: "Sample spacing, s." }
+            scale: { type: number, description: "Factor on every sample (default 1; 9.81 for samples in g)." }
+            acceleration:
+              type: object
+              additionalProperties: false
+              properties:
+                x: { type: array, maxItems: 1000000, items: { type: number } }
+                y: { type: array, maxItems: 1000000, items: { type: number } }
+                z: { type: array, maxItems: 1000000, items: { type: number } }
         bolts:
           type: array
           items:
