@@ -241,3 +241,72 @@ for name, label, extra, loads in [
     write(name, scene, {"fos": fs, "fos_tolerance": 0.02, "note": NOTE_WEDGE})
     print(name, fs, na, nb)
 print("dry wedge check", wedge_fs([0, 0, 0])[0], "volume", VOL)
+
+
+# --- Earthquakes (contract 1.1 §3) ----------------------------------------------------------
+def newmark(samples, dt, a_y, t_end, h=1e-6):
+    """Newmark's rigid-plastic block: relative acceleration a_b(t) - a_y while it slides."""
+    def at(t):
+        x = t / dt
+        k = int(x)
+        a0 = samples[k] if k < len(samples) else 0.0
+        a1 = samples[k + 1] if k + 1 < len(samples) else 0.0
+        return a0 + (x - k) * (a1 - a0)
+    t = v = u = 0.0
+    while t < t_end:
+        a = at(t + 0.5 * h) - a_y
+        if v > 0 or a > 0:
+            v1 = max(v + a * h, 0.0)
+            u += 0.5 * (v + v1) * h
+            v = v1
+        t += h
+    return u
+
+
+pulse = [1.0] * 201 + [0.0]
+cube = {
+    "version": 1,
+    "label": "Newmark: a 1 m cube on a flat base (phi 30) under a 1 g, 0.2 s base pulse along x",
+    "gravity": [0, 0, -G],
+    "materials": {"rock": {"density": RHO}},
+    "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": 30}},
+    "blocks": [
+        {"id": "base", "material": "rock", "fixed": True, "box": {"center": [0, 0, -1], "size": [30, 6, 2]}},
+        {"id": "b1", "material": "rock", "box": {"center": [0, 0, 0.5], "size": [1, 1, 1]}},
+    ],
+    "control": {"duration": 0.6, "record_every": 10, "damping": {"contact": 0.3}},
+    "loads": {"base_motion": {"dt": 0.001, "scale": G, "acceleration": {"x": pulse}}},
+}
+u = newmark([a * G for a in pulse], 0.001, math.tan(math.radians(30)) * G, 0.6, h=1e-5)
+write("newmark-pulse", cube, {
+    "newmark": {"block": "b1", "direction": [-1.0, 0.0, 0.0], "displacement": u, "tolerance": 0.02},
+    "note": "Newmark's rigid-plastic block for the piecewise-linear record (u = V^2/(2gN)(1 - N/A) = 0.1436 m "
+            "for an ideal step, V = A t0, N = tan 30, A = 1): the block lags the base by u along -x"})
+print("newmark-pulse", u)
+
+# The 3DEC wedge under a synthetic accelerogram: a sine sweep from 1 to 4 Hz with a
+# trapezoidal envelope, peak 0.35 g, horizontal out of the slope (azimuth 160).
+dt, dur = 0.005, 4.0
+acc = []
+for k in range(int(dur / dt) + 1):
+    t = k * dt
+    env = min(1.0, t / 0.5, (dur - t) / 1.0)
+    f = 1.0 + 3.0 * t / dur
+    acc.append(0.35 * env * math.sin(2 * math.pi * (1.0 + 1.5 * t / dur) * t))
+az = math.radians(160)
+quake = json.loads(json.dumps(base))
+quake["label"] = "3DEC wedge under a synthetic accelerogram (0.35 g sine sweep, out of the slope)"
+quake["control"] = {"duration": 5.0, "record_every": 20, "damping": {"contact": 0.3}}
+quake["loads"] = {"base_motion": {"dt": dt, "scale": G, "acceleration": {
+    "x": [round(a * math.sin(az), 6) for a in acc], "y": [round(a * math.cos(az), 6) for a in acc]}}}
+line = unit(cross(UA, UB))
+if line[2] > 0:
+    line = scale(line, -1)
+trend = math.degrees(math.atan2(line[0], line[1])) % 360
+plunge = math.degrees(math.asin(-line[2]))
+write("wedge-slope-quake", quake, {
+    "block": "s3", "sliding": False,
+    "mechanism": {"block": "s3", "trend_deg": trend, "plunge_deg": plunge, "tolerance_deg": 2.0},
+    "note": "the wedge's dry factor is 1.10; shaken out of the slope at 0.35 g it slides (and stops once the shaking ends), along the line of "
+            "intersection of its two planes (trend/plunge from the plane normals)"})
+print("wedge-slope-quake", trend, plunge)

@@ -163,9 +163,11 @@ fn with_records(text: String, records: &[String]) -> Result<String, String> {
         let rec =
             slopedem_solver::loads::parse_record(&file).map_err(|e| format!("{path}: {e}"))?;
         match (rec.dt, base.get("dt").and_then(serde_json::Value::as_f64)) {
-            (Some(dt), Some(given)) if (dt - given).abs() > 1e-9 * given => return Err(format!(
+            (Some(dt), Some(given)) if (dt - given).abs() > 1e-9 * given => {
+                return Err(format!(
                 "{path}: its times are {dt} s apart, the scene's loads.base_motion.dt is {given} s"
-            )),
+            ))
+            }
             (Some(dt), None) => {
                 base.insert("dt".into(), dt.into());
             }

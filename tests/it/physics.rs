@@ -602,6 +602,21 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
                 );
             }
         }
+        // Newmark's permanent displacement of a block under base motion, along a direction.
+        if let Some(m) = expect.get("newmark") {
+            let d = block(&r, m["block"].as_str().unwrap()).displacement;
+            let dir: Vec<f64> = m["direction"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            let got: f64 = (0..3).map(|k| d[k] * dir[k]).sum();
+            let want = m["displacement"].as_f64().unwrap();
+            let tol = m["tolerance"].as_f64().unwrap();
+            println!("{name}: Newmark displacement {got:.5} m vs {want:.5} m");
+            assert!((got - want).abs() <= tol * want, "{name}: {got} vs {want}");
+        }
         // Failure mechanism: the block's displacement points along trend/plunge.
         if let Some(m) = expect.get("mechanism") {
             let d = block(&r, m["block"].as_str().unwrap()).displacement;
