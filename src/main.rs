@@ -129,6 +129,7 @@ fn run(args: RunArgs) -> ExitCode {
     let options = slopedem_solver::analysis::RunOptions {
         threads: args.threads,
         max_wall_seconds: None,
+        stream_energy: false,
     };
     let result = match slopedem_solver::analysis::run(
         scene,

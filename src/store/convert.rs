@@ -5,27 +5,53 @@ use super::{JobStatus, StoreError};
 use slopedem_solver::result::ResultDoc;
 use uuid::Uuid;
 
-/// The result document without its long arrays (energy, blocks).
+/// The result document without its long arrays (energy, blocks): what a done job's result row
+/// stores. The energy series is in the store already (streamed while the job ran) and the blocks
+/// go to their own table, so `/result` is assembled from the three (issue 19, item 1). Both
+/// stores make it before they open the finish transaction, so the write lock (SQLite's `BEGIN
+/// IMMEDIATE`, PostgreSQL's row lock) is not held while anything is serialised.
 pub(super) fn summary_json(doc: &ResultDoc) -> Result<String, StoreError> {
-    // A copy without the long arrays (cloning records is a copy of 48 bytes each; turning them
-    // into JSON values, as serialising the whole document to a value did, is ~10 times that).
-    let mut lean = doc.clone();
-    lean.energy = Vec::new();
-    lean.blocks = Vec::new();
+    // Every field but the long arrays, copied (exhaustive: a new field must be decided on).
+    let ResultDoc {
+        label,
+        outcome,
+        stop_reason,
+        steps,
+        time,
+        dt,
+        critical_dt,
+        wall_seconds,
+        energy: _,
+        blocks: _,
+        joints,
+        diagnostics,
+        fos,
+        initial,
+        kinematics,
+    } = doc;
+    let lean = ResultDoc {
+        label: label.clone(),
+        outcome: *outcome,
+        stop_reason: stop_reason.clone(),
+        steps: *steps,
+        time: *time,
+        dt: *dt,
+        critical_dt: *critical_dt,
+        wall_seconds: *wall_seconds,
+        energy: Vec::new(),
+        blocks: Vec::new(),
+        joints: joints.clone(),
+        diagnostics: diagnostics.clone(),
+        fos: fos.clone(),
+        initial: initial.clone(),
+        kinematics: kinematics.clone(),
+    };
     let mut v = serde_json::to_value(&lean).map_err(|e| StoreError::Corrupt(e.to_string()))?;
     if let Some(o) = v.as_object_mut() {
         o.remove("energy");
         o.remove("blocks");
     }
     serde_json::to_string(&v).map_err(|e| StoreError::Corrupt(e.to_string()))
-}
-
-/// The texts a done job's result row stores: the whole document and its summary. Both stores
-/// make them before they open the finish transaction, so the write lock (SQLite's `BEGIN
-/// IMMEDIATE`, PostgreSQL's row lock) is not held while a long result is serialised.
-pub(super) fn result_texts(doc: &ResultDoc) -> Result<(String, String), StoreError> {
-    let document = serde_json::to_string(doc).map_err(|e| StoreError::Corrupt(e.to_string()))?;
-    Ok((document, summary_json(doc)?))
 }
 
 /// A stored job id.
@@ -87,6 +113,7 @@ mod tests {
             &slopedem_solver::analysis::RunOptions {
                 threads: Some(1),
                 max_wall_seconds: None,
+                stream_energy: false,
             },
             &mut slopedem_solver::analysis::NoObserver,
         )
@@ -97,8 +124,9 @@ mod tests {
         let o = whole.as_object_mut().unwrap();
         o.remove("energy");
         o.remove("blocks");
-        let (document, summary) = result_texts(&doc).unwrap();
-        assert_eq!(summary, serde_json::to_string(&whole).unwrap());
-        assert_eq!(document, serde_json::to_string(&doc).unwrap());
+        assert_eq!(
+            summary_json(&doc).unwrap(),
+            serde_json::to_string(&whole).unwrap()
+        );
     }
 }

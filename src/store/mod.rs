@@ -389,8 +389,10 @@ pub trait JobStore: Send + Sync + 'static {
         batch: &'a ProgressBatch,
     ) -> StoreFuture<'a, LeaseState>;
 
-    /// Ends an attempt: for `Done`, the blocks, summary and result document are written in the
-    /// same transaction as the status. Returns the final status, or None if the lease was stale.
+    /// Ends an attempt: for `Done`, the blocks and the summary (serialised before the write lock
+    /// is taken) are written in the same transaction as the status; the energy series is in the
+    /// store already (written batch by batch while the job ran), and the document's own
+    /// `energy` is not stored. Returns the final status, or None if the lease was stale.
     fn finish<'a>(
         &'a self,
         lease: &'a Lease,
@@ -430,10 +432,8 @@ pub trait JobStore: Send + Sync + 'static {
         scene_blocks: &'a [String],
     ) -> StoreFuture<'a, Vec<BlockFlag>>;
 
-    /// The full result document (JSON text) of a done job.
-    fn result_document(&self, id: Uuid) -> StoreFuture<'_, Option<String>>;
-
-    /// The result summary (JSON text: the result document without energy and blocks).
+    /// The result summary (JSON text: the result document without energy and blocks); the
+    /// whole document is assembled from it, [`JobStore::energy`] and [`JobStore::blocks`].
     fn result_summary(&self, id: Uuid) -> StoreFuture<'_, Option<String>>;
 
     /// Closes the store (waits for open connections to be returned).

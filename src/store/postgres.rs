@@ -20,7 +20,7 @@
 //! Times are the database's (`now()`), so hosts' clocks do not matter.
 
 use super::convert::{
-    initial_columns, optional_triple, parse_id, parse_status, result_texts, to_i64, to_u32, to_u64,
+    initial_columns, optional_triple, parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, EnergyQuery, Finish, JobCursor, JobFilter, JobPage,
@@ -466,7 +466,7 @@ impl PgStore {
     ) -> Result<Option<JobStatus>, StoreError> {
         // Serialised before the transaction takes the job's row lock (issue 19, item 1).
         let texts = match how {
-            Finish::Done(doc) => Some(result_texts(doc)?),
+            Finish::Done(doc) => Some(summary_json(doc)?),
             _ => None,
         };
         let mut tx = self.pool.begin().await?;
@@ -514,20 +514,17 @@ impl PgStore {
             return Ok(None);
         };
         let status = parse_status(&status)?;
-        if let (JobStatus::Done, Finish::Done(doc), Some((document, summary))) =
-            (status, how, texts)
-        {
+        if let (JobStatus::Done, Finish::Done(doc), Some(summary)) = (status, how, texts) {
             insert_blocks(&mut tx, lease.key, &doc.blocks).await?;
             sqlx::query(
-                "INSERT INTO results (job, outcome, stop_reason, steps, summary, document) \
-                 VALUES ($1, $2, $3, $4, $5, $6)",
+                "INSERT INTO results (job, outcome, stop_reason, steps, summary) \
+                 VALUES ($1, $2, $3, $4, $5)",
             )
             .bind(lease.key)
             .bind(doc.outcome.as_str())
             .bind(&doc.stop_reason)
             .bind(to_i64(doc.steps, "steps")?)
             .bind(summary)
-            .bind(document)
             .execute(&mut *tx)
             .await?;
         }
@@ -729,12 +726,9 @@ impl PgStore {
         Ok(flags.into_values().collect())
     }
 
-    async fn do_result_text(&self, id: Uuid, summary: bool) -> Result<Option<String>, StoreError> {
-        let sql = if summary {
-            "SELECT summary FROM results WHERE job = (SELECT seq FROM jobs WHERE id = $1::uuid)"
-        } else {
-            "SELECT document FROM results WHERE job = (SELECT seq FROM jobs WHERE id = $1::uuid)"
-        };
+    async fn do_summary(&self, id: Uuid) -> Result<Option<String>, StoreError> {
+        let sql =
+            "SELECT summary FROM results WHERE job = (SELECT seq FROM jobs WHERE id = $1::uuid)";
         Ok(sqlx::query_scalar(sql)
             .bind(id.to_string())
             .fetch_optional(&self.pool)
@@ -849,12 +843,8 @@ impl JobStore for PgStore {
         Box::pin(self.do_slides(id, trial, step, scene_blocks))
     }
 
-    fn result_document(&self, id: Uuid) -> StoreFuture<'_, Option<String>> {
-        Box::pin(self.do_result_text(id, false))
-    }
-
     fn result_summary(&self, id: Uuid) -> StoreFuture<'_, Option<String>> {
-        Box::pin(self.do_result_text(id, true))
+        Box::pin(self.do_summary(id))
     }
 
     fn close(&self) -> StoreFuture<'_, ()> {

@@ -9,7 +9,7 @@
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
 use super::convert::{
-    initial_columns, optional_triple, parse_id, parse_status, result_texts, to_i64, to_u32, to_u64,
+    initial_columns, optional_triple, parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, JobCursor, JobFilter,
@@ -53,6 +53,12 @@ macro_rules! job_cols {
 #[derive(Debug, Clone)]
 pub struct SqliteStore {
     pool: SqlitePool,
+    /// Held by every write, so this server's writers take SQLite's one write lock in arrival
+    /// order (tokio's mutex is fair). Without it a waiting writer polls the lock with SQLite's
+    /// busy handler, sleeping longer each time, while a running job's batches retake it: a
+    /// submission waited 2.4 s beside a job storing 300,000 records a second (issue 19, item
+    /// 1). With it, a write waits for the writes ahead of it, each one transaction.
+    writer: std::sync::Arc<tokio::sync::Mutex<()>>,
 }
 
 impl SqliteStore {
@@ -82,7 +88,10 @@ impl SqliteStore {
             .connect_with(options)
             .await?;
         MIGRATOR.run(&pool).await?;
-        Ok(SqliteStore { pool })
+        Ok(SqliteStore {
+            pool,
+            writer: Default::default(),
+        })
     }
 
     /// `PRAGMA synchronous` of one pooled connection (2 = FULL), for checks and diagnostics.
@@ -109,6 +118,7 @@ impl SqliteStore {
     }
 
     async fn do_submit(&self, job: NewJob) -> Result<Submitted, StoreError> {
+        let _writer = self.writer.lock().await;
         let row = sqlx::query(concat!(
             "INSERT INTO jobs (id, label, scene, scene_hash, body_hash, idempotency_key, solver_version, block_ids, created_at) ",
             "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ",
@@ -188,6 +198,7 @@ impl SqliteStore {
     }
 
     async fn do_cancel(&self, id: Uuid) -> Result<CancelOutcome, StoreError> {
+        let _writer = self.writer.lock().await;
         let row = sqlx::query(concat!(
             "UPDATE jobs SET ",
             "status = CASE status WHEN 'queued' THEN 'cancelled' ELSE status END, ",
@@ -219,6 +230,7 @@ impl SqliteStore {
     }
 
     async fn do_claim(&self) -> Result<Option<ClaimedJob>, StoreError> {
+        let _writer = self.writer.lock().await;
         let row = sqlx::query(concat!(
             "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ",
             now_sql!(),
@@ -250,6 +262,7 @@ impl SqliteStore {
         lease: &Lease,
         batch: &ProgressBatch,
     ) -> Result<LeaseState, StoreError> {
+        let _writer = self.writer.lock().await;
         let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
         let cancel: Option<bool> = sqlx::query_scalar(
             "UPDATE jobs SET progress_trial = ?1, progress_step = ?2, progress_time = ?3, progress_kinetic = ?4, \
@@ -283,9 +296,10 @@ impl SqliteStore {
     ) -> Result<Option<JobStatus>, StoreError> {
         // Serialised before the write lock is taken (issue 19, item 1).
         let texts = match how {
-            Finish::Done(doc) => Some(result_texts(doc)?),
+            Finish::Done(doc) => Some(summary_json(doc)?),
             _ => None,
         };
+        let _writer = self.writer.lock().await;
         let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
         let status: Option<String> = match how {
             Finish::Done(doc) => {
@@ -332,20 +346,17 @@ impl SqliteStore {
             return Ok(None);
         };
         let status = parse_status(&status)?;
-        if let (JobStatus::Done, Finish::Done(doc), Some((document, summary))) =
-            (status, how, texts)
-        {
+        if let (JobStatus::Done, Finish::Done(doc), Some(summary)) = (status, how, texts) {
             insert_blocks(&mut tx, lease.key, &doc.blocks).await?;
             sqlx::query(
-                "INSERT INTO results (job, outcome, stop_reason, steps, summary, document) \
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+                "INSERT INTO results (job, outcome, stop_reason, steps, summary) \
+                 VALUES (?1, ?2, ?3, ?4, ?5)",
             )
             .bind(lease.key)
             .bind(doc.outcome.as_str())
             .bind(&doc.stop_reason)
             .bind(to_i64(doc.steps, "steps")?)
             .bind(summary)
-            .bind(document)
             .execute(&mut *tx)
             .await?;
         }
@@ -359,6 +370,7 @@ impl SqliteStore {
         counts: bool,
         reason: &str,
     ) -> Result<Requeued, StoreError> {
+        let _writer = self.writer.lock().await;
         let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
         let status: Option<String> = sqlx::query_scalar(concat!(
             "UPDATE jobs SET ",
@@ -397,6 +409,7 @@ impl SqliteStore {
     }
 
     async fn do_recover(&self) -> Result<Recovery, StoreError> {
+        let _writer = self.writer.lock().await;
         let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
         let rows = sqlx::query(concat!(
             "UPDATE jobs SET ",
@@ -584,30 +597,13 @@ impl SqliteStore {
         Ok(flags.into_values().collect())
     }
 
-    async fn do_result_text(
-        &self,
-        id: Uuid,
-        column: ResultColumn,
-    ) -> Result<Option<String>, StoreError> {
-        let sql = match column {
-            ResultColumn::Document => {
-                "SELECT document FROM results WHERE job = (SELECT seq FROM jobs WHERE id = ?1)"
-            }
-            ResultColumn::Summary => {
-                "SELECT summary FROM results WHERE job = (SELECT seq FROM jobs WHERE id = ?1)"
-            }
-        };
+    async fn do_summary(&self, id: Uuid) -> Result<Option<String>, StoreError> {
+        let sql = "SELECT summary FROM results WHERE job = (SELECT seq FROM jobs WHERE id = ?1)";
         Ok(sqlx::query_scalar(sql)
             .bind(id.to_string())
             .fetch_optional(&self.pool)
             .await?)
     }
-}
-
-#[derive(Debug, Clone, Copy)]
-enum ResultColumn {
-    Document,
-    Summary,
 }
 
 impl JobStore for SqliteStore {
@@ -705,12 +701,8 @@ impl JobStore for SqliteStore {
         Box::pin(self.do_slides(id, trial, step, scene_blocks))
     }
 
-    fn result_document(&self, id: Uuid) -> StoreFuture<'_, Option<String>> {
-        Box::pin(self.do_result_text(id, ResultColumn::Document))
-    }
-
     fn result_summary(&self, id: Uuid) -> StoreFuture<'_, Option<String>> {
-        Box::pin(self.do_result_text(id, ResultColumn::Summary))
+        Box::pin(self.do_summary(id))
     }
 
     fn close(&self) -> StoreFuture<'_, ()> {

@@ -176,6 +176,8 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
         let options = RunOptions {
             threads: Some(config.threads),
             max_wall_seconds: limit.map(|l| l.0),
+            // Records go to the store as they come; the result keeps none (issue 19, item 1).
+            stream_energy: true,
         };
         let result = slopedem_solver::analysis::run(scene, &options, &mut observer);
         SolverOutput {
@@ -357,7 +359,8 @@ async fn fail_unless_cancelled(
 }
 
 async fn finish_done(store: &DynStore, lease: &crate::store::Lease, doc: ResultDoc, seen: &Seen) {
-    if !doc.is_finite() {
+    // The records streamed to the store are not in `doc` any more: the observer saw them.
+    if !doc.is_finite() || seen.non_finite.contains(&energy_trial(&doc)) {
         let reason = "the result has non-finite values (NaN or infinity); it was not stored";
         end(store.finish(lease, Finish::Failed(reason)).await, lease);
         return;
@@ -388,6 +391,11 @@ async fn finish_done(store: &DynStore, lease: &crate::store::Lease, doc: ResultD
         }
     }
     end(store.finish(lease, Finish::Done(&doc)).await, lease);
+}
+
+/// The trial whose energy series the result document shows: a search's shown trial, else 0.
+pub fn energy_trial(doc: &ResultDoc) -> u32 {
+    doc.fos.as_ref().map_or(0, |f| f.shown_trial)
 }
 
 async fn requeue(store: &DynStore, lease: &crate::store::Lease, counts: bool, reason: &str) {

@@ -70,6 +70,9 @@ pub struct Seen {
     pub records: BTreeMap<u32, u64>,
     /// The trial and step at which the record budget was reached, if it was.
     pub over_budget: Option<(u32, u64)>,
+    /// Trials that sent a record with a non-finite value (not stored): when it is the trial
+    /// the result shows, its energy series is not finite and the job cannot end done.
+    pub non_finite: std::collections::BTreeSet<u32>,
 }
 
 /// The observer a worker passes to [`slopedem_solver::analysis::run`].
@@ -153,6 +156,7 @@ impl Observer for JobObserver {
             && record.kinetic.is_finite()
             && record.kinetic_nonsliding.is_finite())
         {
+            self.seen.non_finite.insert(trial);
             return;
         }
         let stored = self.seen.records.entry(trial).or_insert(0);

@@ -16,6 +16,7 @@ pub fn run_value(v: &Value, threads: Option<usize>) -> ResultDoc {
         &RunOptions {
             threads,
             max_wall_seconds: None,
+            stream_energy: false,
         },
         &mut NoObserver,
     )

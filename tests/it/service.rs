@@ -17,3 +17,4 @@ mod pg_hosts;
 mod pg_store;
 mod process;
 mod store;
+mod streaming;

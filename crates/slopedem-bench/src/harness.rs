@@ -38,6 +38,7 @@ pub fn run_scene(
     let options = RunOptions {
         threads,
         max_wall_seconds: Some(300.0),
+        stream_energy: false,
     };
     analysis::run(scene, &options, observer)
 }

@@ -23,8 +23,8 @@
 //!   recorded). The automatic time step is known only after set-up (it needs the contact
 //!   stiffness), so without `control.dt` the bound is max_steps / record_every. A factor-of-safety
 //!   search stores at most `fos.max_trials` + 1 such runs.
-//! - **memory**: per block, vertex, contact, LP and record, the constants below (measured on
-//!   the 100³ grid and issue 19's runs, rounded up).
+//! - **memory**: per block, vertex, contact, LP and record held in memory, the constants below
+//!   (measured on the 100³ grid and issue 19's runs, rounded up).
 
 use crate::contact::LpRule;
 use crate::scene::{Analysis, Scene, SceneError};
@@ -39,9 +39,11 @@ pub const CONTACT_BYTES: u64 = 400;
 /// Bytes per lumped point: the model's 56 plus its set-up geometry (issue 19: 14³ with
 /// `lp_refine` 5, 31 M LPs, took 1.65 GB).
 pub const LP_BYTES: u64 = 64;
-/// Bytes per energy record of the result document: kept in memory through the run and
-/// serialised at the end (issue 19: 4 M records peaked at 7.9 GB).
-pub const RECORD_BYTES: u64 = 2_048;
+/// Bytes per energy record held in memory: by `slopedem run`, whose result holds one run's
+/// series, and by a factor-of-safety round, whose trials' records wait to be replayed in trial
+/// order. The service streams a dynamic run's records to its store and holds none of them
+/// (issue 19, item 1: it held the whole document, 2 KB a record, and peaked at 7.9 GB for 4 M).
+pub const RECORD_BYTES: u64 = 48;
 /// Corners assumed per contact polygon of a generated (slope-form) block.
 const GENERATED_FACE_CORNERS: f64 = 6.0;
 /// Faces assumed per generated block.
@@ -176,8 +178,14 @@ pub fn estimate(scene: &Scene) -> Estimate {
         Analysis::Fos => u64::from(c.fos.unwrap_or_default().max_trials).saturating_add(1),
     };
     let lp_bytes = lps.saturating_mul(LP_BYTES);
-    // The result document holds one run's records (a search's shown trial).
-    let record_bytes = records_per_run.saturating_mul(RECORD_BYTES);
+    // One run's records (the CLI's result), or a search round's trials' until replayed.
+    let held_runs = match c.analysis {
+        Analysis::Dynamic => 1,
+        Analysis::Fos => crate::analysis::fos::FOS_ROUND_WIDTH as u64,
+    };
+    let record_bytes = records_per_run
+        .saturating_mul(RECORD_BYTES)
+        .saturating_mul(held_runs);
     let memory_bytes = blocks
         .saturating_mul(BLOCK_BYTES)
         .saturating_add(polyhedron_vertices.saturating_mul(VERTEX_BYTES))

@@ -549,6 +549,7 @@ pub fn in_process(scene: &str) -> slopedem_solver::result::ResultDoc {
         &slopedem_solver::analysis::RunOptions {
             threads: Some(1),
             max_wall_seconds: None,
+            stream_energy: false,
         },
         &mut slopedem_solver::analysis::NoObserver,
     )

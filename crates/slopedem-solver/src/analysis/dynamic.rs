@@ -29,7 +29,7 @@ pub struct Run {
     pub built: Built,
     /// The time step.
     pub dt: f64,
-    /// Energy records.
+    /// Energy records (empty when [`RunOptions::stream_energy`]: they went to the observer).
     pub energy: Vec<EnergyRecord>,
     /// First sliding step per block (scene order).
     pub first_sliding: Vec<Option<u64>>,
@@ -225,7 +225,11 @@ impl Budget {
 /// The energy records, sliding flags and peak kinetic energy of a run as it goes.
 struct Recorder {
     trial: u32,
+    /// Whether `energy` keeps the records (else they go to the observer only).
+    keep: bool,
     energy: Vec<EnergyRecord>,
+    /// Step of the last record.
+    last_step: Option<u64>,
     flags: Vec<bool>,
     first_sliding: Vec<Option<u64>>,
     peak: f64,
@@ -233,11 +237,13 @@ struct Recorder {
 }
 
 impl Recorder {
-    fn new(sim: &Simulation, trial: u32) -> Self {
+    fn new(sim: &Simulation, trial: u32, keep: bool) -> Self {
         let built = sim.built();
         Recorder {
             trial,
+            keep,
             energy: Vec::new(),
+            last_step: None,
             flags: vec![false; built.model.blocks.n_free],
             first_sliding: vec![None; built.ids.len()],
             peak: 0.0,
@@ -282,16 +288,24 @@ impl Recorder {
             kinetic_nonsliding: (ek - sliding_ek).max(0.0),
             sliding_blocks: count,
         };
-        observer.on_energy(self.trial, &rec);
-        self.energy.push(rec);
+        self.push(rec, observer);
         rec
+    }
+
+    /// Hands a record to the observer, and keeps it unless streaming.
+    fn push(&mut self, rec: EnergyRecord, observer: &mut dyn Observer) {
+        observer.on_energy(self.trial, &rec);
+        self.last_step = Some(rec.step);
+        if self.keep {
+            self.energy.push(rec);
+        }
     }
 
     /// The run ended at the simulation's step: record there if a divergence between records
     /// stopped it, and hand everything over.
     fn finish(mut self, sim: Simulation, end: RunEnd, observer: &mut dyn Observer) -> Run {
         let n = sim.step();
-        if self.energy.last().map(|r| r.step) != Some(n) {
+        if self.last_step != Some(n) {
             let ek: f64 = sim.model().blocks.kinetic.iter().sum();
             if ek.is_finite() {
                 let rec = EnergyRecord {
@@ -301,8 +315,7 @@ impl Recorder {
                     kinetic_nonsliding: ek,
                     sliding_blocks: 0,
                 };
-                observer.on_energy(self.trial, &rec);
-                self.energy.push(rec);
+                self.push(rec, observer);
             }
         }
         Run {
@@ -331,7 +344,7 @@ pub fn drive(
 ) -> Result<Run, RunError> {
     let budget = Budget::new(scene, sim.dt(), options);
     let mut guard = DivergenceGuard::new(&sim);
-    let mut rec = Recorder::new(&sim, trial);
+    let mut rec = Recorder::new(&sim, trial, !options.stream_energy);
     loop {
         let n = sim.step();
         let last = n == budget.n_steps;

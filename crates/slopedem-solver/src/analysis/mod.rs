@@ -66,6 +66,10 @@ pub struct RunOptions {
     pub threads: Option<usize>,
     /// Wall-clock limit in seconds (the smaller of this and `control.max_wall_seconds` applies).
     pub max_wall_seconds: Option<f64>,
+    /// Energy records go to the observer only: no run keeps its history and the result's
+    /// `energy` stays empty (the service stores records as they come and assembles `/result`
+    /// from its store, issue 19 item 1). Off (the default): the result holds them.
+    pub stream_energy: bool,
 }
 
 /// Why a run produced no result document.
