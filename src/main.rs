@@ -130,6 +130,7 @@ fn run(args: RunArgs) -> ExitCode {
         threads: args.threads,
         max_wall_seconds: None,
         stream_energy: false,
+        interrupt: Default::default(),
     };
     let result = match slopedem_solver::analysis::run(
         scene,

@@ -114,6 +114,7 @@ mod tests {
                 threads: Some(1),
                 max_wall_seconds: None,
                 stream_energy: false,
+                interrupt: Default::default(),
             },
             &mut slopedem_solver::analysis::NoObserver,
         )

@@ -22,6 +22,9 @@ use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch, Notify};
 use tokio::task::JoinHandle;
 
+/// How often a running job's row is read for a cancel request on a store without leases.
+const CANCEL_POLL: Duration = Duration::from_millis(250);
+
 /// How the workers behave.
 #[derive(Debug, Clone)]
 pub struct WorkerConfig {
@@ -152,6 +155,17 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
     );
     let config = shared.config.clone();
     let text = job.scene;
+    // The solver's set-up loops poll this (a cancel, a shutdown, a lost lease or store): set-up
+    // of a big scene sends no batch and calls no observer for a long while.
+    let interrupt = {
+        let (stop, stopping) = (stop.clone(), shared.stopping.clone());
+        slopedem_solver::interrupt::Interrupt::new(move || {
+            if stopping.load(Ordering::Relaxed) {
+                stop.raise(StopCause::Shutdown);
+            }
+            stop.get() != StopCause::None
+        })
+    };
     // Parsing and validation are CPU work too (and must not take a worker task down if they
     // panic), so they run on the blocking thread with the solver.
     let solver = tokio::task::spawn_blocking(move || -> SolverOutput {
@@ -178,6 +192,7 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
             max_wall_seconds: limit.map(|l| l.0),
             // Records go to the store as they come; the result keeps none (issue 19, item 1).
             stream_energy: true,
+            interrupt,
         };
         let result = slopedem_solver::analysis::run(scene, &options, &mut observer);
         SolverOutput {
@@ -187,12 +202,16 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
         }
     });
 
-    // On a store with expiring leases, a heartbeat renews the lease three times per lease
-    // duration until the attempt has ended (set-up of a big scene sends no batches for a
-    // while); it stops the solver when the lease is lost, or a cancel was asked for.
-    let _heartbeat = store.lease_duration().map(|d| {
+    // A heartbeat until the attempt has ended: on a store with expiring leases it renews the
+    // lease three times per lease duration, on SQLite it reads the job's row every
+    // [`CANCEL_POLL`]; either way it stops the solver when the lease is lost or a cancel was
+    // asked for, also during set-up, which sends no batches for a while (the writer below
+    // learns of cancels only from batches).
+    let _heartbeat = {
         let (store, lease, stop) = (store.clone(), lease.clone(), stop.clone());
-        let every = (d / 3).max(Duration::from_millis(10));
+        let every = store
+            .lease_duration()
+            .map_or(CANCEL_POLL, |d| (d / 3).max(Duration::from_millis(10)));
         AbortOnDrop(tokio::spawn(async move {
             let mut tick = tokio::time::interval(every);
             tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
@@ -216,7 +235,7 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
                 }
             }
         }))
-    });
+    };
 
     // The writer: one transaction per batch, fenced by the lease; learns of cancel requests.
     let mut store_error = None;
@@ -285,7 +304,7 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
         Ok(doc) => finish_done(store, &lease, doc, &seen).await,
         Err(RunError::Cancelled { step }) => match cause {
             StopCause::Cancel => {
-                let reason = format!("cancelled by request at step {step}");
+                let reason = format!("cancelled by request {}", at_step(step));
                 end(
                     store.finish(&lease, Finish::Cancelled(&reason)).await,
                     &lease,
@@ -319,8 +338,10 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
             step,
         }) => {
             let source = limit.map_or("a wall-time limit", |l| l.1);
-            let reason =
-                format!("wall-time limit of {limit_seconds} s ({source}) reached at step {step}");
+            let reason = format!(
+                "wall-time limit of {limit_seconds} s ({source}) reached {}",
+                at_step(step)
+            );
             fail_unless_cancelled(store, &lease, cause, &reason).await;
         }
         Err(RunError::Scene(e)) => {
@@ -330,6 +351,15 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
         Err(e @ RunError::ThreadPool(_)) => {
             requeue(store, &lease, true, &e.to_string()).await;
         }
+    }
+}
+
+/// Where a run stopped, in words: step 0 is set-up (polyhedra, contacts, the equilibrium).
+fn at_step(step: u64) -> String {
+    if step == 0 {
+        "during set-up".to_string()
+    } else {
+        format!("at step {step}")
     }
 }
 

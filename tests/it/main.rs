@@ -7,5 +7,6 @@ mod physics;
 mod property;
 mod scene_errors;
 mod service;
+mod setup_stop;
 mod slope;
 mod verdicts;

@@ -312,3 +312,55 @@ fn coincident_blocks_are_rejected_with_the_pair_named_in_linear_time() {
         t0.elapsed()
     );
 }
+
+#[test]
+fn partly_overlapping_blocks_are_rejected_with_the_pair_named() {
+    // b2 overlaps b1 by 70% of its width: b2's centroid lies inside b1.
+    let mut v = base();
+    v["blocks"].as_array_mut().unwrap().push(json!({"id": "b2", "material": "rock", "box": {"center": [0.3, 0.2, 0.5], "size": [1, 1, 1]}}));
+    let (path, message) = rejected(&v);
+    assert_eq!(path, "blocks[2]");
+    assert!(
+        message.contains("\"b2\"") && message.contains("blocks[1]") && message.contains("\"b1\""),
+        "{message}"
+    );
+    // A big block listed after a small one that pokes into it: the small one's centroid is
+    // inside the big one, not the other way round; found either way.
+    let mut v = base();
+    v["blocks"][1] = json!({"id": "small", "material": "rock", "box": {"center": [0.9, 0, 0.5], "size": [0.4, 0.4, 0.4]}});
+    v["blocks"].as_array_mut().unwrap().push(
+        json!({"id": "big", "material": "rock", "box": {"center": [0, 0, 0.5], "size": [2, 2, 1]}}),
+    );
+    let (path, message) = rejected(&v);
+    assert_eq!(path, "blocks[2]", "{message}");
+    assert!(message.contains("\"small\""), "{message}");
+    // A shallow overlap (10% of the width) is not caught here: it crowds no cell of the
+    // contact search, and set-up stays fast.
+    let mut v = base();
+    v["blocks"].as_array_mut().unwrap().push(json!({"id": "b2", "material": "rock", "box": {"center": [0.9, 0, 0.5], "size": [1, 1, 1]}}));
+    parse_scene(&v.to_string()).expect("a shallow overlap passes validation");
+    // Issue 19: 29,791 boxes jittered inside one box's volume (heavily, not exactly,
+    // overlapping): a quick 422, not a quadratic contact search.
+    let mut v = base();
+    let mut blocks = vec![v["blocks"][0].clone()];
+    let mut x = 12345u64;
+    let mut jitter = || {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.6
+    };
+    for i in 0..29_791 {
+        let c = [jitter(), jitter(), 0.5 + jitter() / 3.0];
+        blocks.push(json!({"id": format!("j{i}"), "material": "rock", "box": {"center": c, "size": [1, 1, 1]}}));
+    }
+    v["blocks"] = Value::Array(blocks);
+    let t0 = std::time::Instant::now();
+    let (path, _) = rejected(&v);
+    assert!(path.starts_with("blocks["), "{path}");
+    assert!(
+        t0.elapsed() < std::time::Duration::from_secs(2),
+        "{:?}",
+        t0.elapsed()
+    );
+}

@@ -62,7 +62,13 @@ pub fn from_blocks(scene: &Scene, specs: Cow<'_, [BlockSpec]>) -> Result<Assembl
     let polyhedra: Vec<ConvexPolyhedron> = specs
         .par_iter()
         .enumerate()
-        .map(|(i, b)| block_polyhedron(&format!("blocks[{i}]"), b))
+        .map(|(i, b)| {
+            // Stopped early on request: the run ends before anything reads the assembly.
+            if i % 256 == 0 && crate::interrupt::requested() {
+                return Err(SceneError::invalid("blocks", "set-up interrupted"));
+            }
+            block_polyhedron(&format!("blocks[{i}]"), b)
+        })
         .collect::<Result<_, _>>()?;
     let fixed: Vec<bool> = specs.iter().map(|b| b.fixed).collect();
     let density: Vec<f64> = specs

@@ -21,6 +21,7 @@ pub mod contact;
 pub mod dynamics;
 pub mod finite;
 pub mod geometry;
+pub mod interrupt;
 pub mod joint;
 pub mod memory;
 pub mod result;

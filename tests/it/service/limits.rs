@@ -227,37 +227,74 @@ async fn a_job_over_its_record_budget_fails_and_keeps_its_history_marked_partial
     server.shutdown();
 }
 
-async fn a_job_cancelled_during_set_up_ends_cancelled(db: TestDb) {
-    // A slope cut by three joint sets 0.7 m apart: several seconds of set-up (cutting, the
-    // contact search), then 20 steps.
+/// A slope cut by three joint sets 0.7 m apart: many seconds of set-up (cutting, the contact
+/// search, lumped points) on this machine, then 20 steps.
+fn slow_set_up_slope() -> String {
     let mut slope: Value =
         serde_json::from_str(include_str!("../../../examples/planar-slope.json")).unwrap();
     slope["control"]["max_steps"] = 20.into();
-    // Over by the end of set-up: the wall-time limit ends the attempt before the solver learns
-    // of the cancel, which must still win.
-    slope["control"]["max_wall_seconds"] = 0.5.into();
     slope["slope"]["joint_sets"] = json!([
         {"dip_deg": 80, "dip_direction_deg": 90, "spacing": 0.7, "joint": "bedding"},
         {"dip_deg": 80, "dip_direction_deg": 0, "spacing": 0.7, "joint": "bedding"},
         {"dip_deg": 10, "dip_direction_deg": 45, "spacing": 0.7, "joint": "bedding"}
     ]);
-    let cfg = config(&db.path);
-    let server = Server::start(cfg);
+    slope.to_string()
+}
+
+async fn a_job_cancelled_during_set_up_ends_cancelled(db: TestDb) {
+    let server = Server::start(config(&db.path));
     let c = Client::new(&server);
-    let id = c.submit(&slope.to_string()).await;
+    let id = c.submit(&slow_set_up_slope()).await;
     c.wait_for(&id, Duration::from_secs(30), |j| j["status"] == "running")
         .await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let t0 = Instant::now();
     let r = c.post("/v1/jobs/{id}/cancel", &[&id], None).await;
-    let job = c.wait_finished(&id, Duration::from_secs(300)).await;
     assert_eq!(r.status, 202, "cancelled while running: {}", r.text);
+    let job = c.wait_finished(&id, Duration::from_secs(300)).await;
+    // Set-up polls the cancel (the job's row every 250 ms on SQLite, the lease heartbeat on
+    // PostgreSQL): it ends within a few seconds, not when set-up is over.
+    let took = t0.elapsed();
     assert_eq!(job["status"], "cancelled", "{job}");
-    assert!(
-        job["error"]
-            .as_str()
-            .unwrap()
-            .contains("cancelled by request"),
+    assert_eq!(job["error"], "cancelled by request during set-up", "{job}");
+    assert!(took < Duration::from_secs(5), "the cancel took {took:?}");
+    server.shutdown();
+}
+
+async fn a_wall_time_limit_ends_set_up_as_failed(db: TestDb) {
+    let mut cfg = config(&db.path);
+    cfg.max_job_seconds = Some(1.0);
+    let server = Server::start(cfg);
+    let c = Client::new(&server);
+    let id = c.submit(&slow_set_up_slope()).await;
+    let t0 = Instant::now();
+    let job = c.wait_finished(&id, Duration::from_secs(300)).await;
+    assert_eq!(job["status"], "failed", "{job}");
+    assert_eq!(
+        job["error"], "wall-time limit of 1 s (--max-job-seconds) reached during set-up",
         "{job}"
     );
+    assert!(t0.elapsed() < Duration::from_secs(6), "{:?}", t0.elapsed());
+    server.shutdown();
+}
+
+async fn a_shutdown_during_set_up_requeues_the_job_at_once(db: TestDb) {
+    let server = Server::start(config(&db.path));
+    let c = Client::new(&server);
+    let id = c.submit(&slow_set_up_slope()).await;
+    c.wait_for(&id, Duration::from_secs(30), |j| j["status"] == "running")
+        .await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let t0 = Instant::now();
+    server.shutdown();
+    let took = t0.elapsed();
+    assert!(took < Duration::from_secs(5), "shutdown took {took:?}");
+    let mut cfg = config(&db.path);
+    cfg.workers = 0;
+    let server = Server::start(cfg);
+    let c = Client::new(&server);
+    let job = c.get("/v1/jobs/{id}", &[&id], "").await;
+    assert_eq!(job.json["status"], "queued", "{}", job.text);
     server.shutdown();
 }
 
@@ -266,4 +303,6 @@ crate::both_stores!(
     slope_form_static_checks_run_at_submit,
     a_job_over_its_record_budget_fails_and_keeps_its_history_marked_partial,
     a_job_cancelled_during_set_up_ends_cancelled,
+    a_wall_time_limit_ends_set_up_as_failed,
+    a_shutdown_during_set_up_requeues_the_job_at_once,
 );

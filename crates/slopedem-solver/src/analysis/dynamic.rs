@@ -66,11 +66,20 @@ pub struct Prepared {
 /// rest is kept in [`Prepared::scene`]. A slope's kinematic check reads the assembly first
 /// (the same blocks and contact faces), then set-up ([`crate::dynamics::build_model`])
 /// consumes it.
+///
+/// Every stage stops early when the run is asked to stop ([`crate::interrupt`]); its output is
+/// then not used: the check after it ends the run (cancelled, or over its wall time, at step 0).
 pub fn prepare(mut scene: Scene) -> Result<Prepared, RunError> {
+    use crate::interrupt::check;
     let t0 = Instant::now();
-    let assembly = crate::assembly::assemble(&mut scene)?;
+    let assembly = crate::assembly::assemble(&mut scene);
+    check(0)?;
+    let assembly = assembly?;
     let kinematics = super::kinematics::report(&scene, &assembly);
-    let mut built = crate::dynamics::build_model(&scene, assembly, None)?;
+    check(0)?;
+    let built = crate::dynamics::build_model(&scene, assembly, None);
+    check(0)?;
+    let mut built = built?;
     if scene.initial() == Initial::Equilibrium {
         // A factor-of-safety search treats joints as perfectly plastic (bonds lost only where
         // an LP opens), a dynamic run by the contract's peak-then-residual rule.
@@ -79,6 +88,7 @@ pub fn prepare(mut scene: Scene) -> Result<Prepared, RunError> {
             Analysis::Dynamic => StrengthRule::LostOnSlipOrOpen,
         };
         let w = start_from_equilibrium(&mut built, &EquilibriumOptions::default(), rule);
+        check(0)?;
         built.warnings.extend(w);
     }
     let mut p = choose_time_step(scene, built, t0)?;
@@ -383,6 +393,10 @@ pub fn drive(
         };
         if observer.on_step(&progress) == Control::Cancel {
             return Err(RunError::Cancelled { step: n });
+        }
+        if n.is_multiple_of(budget.check_every) {
+            // The caller's probe: a search's trials run with observers that cannot cancel.
+            crate::interrupt::check(n)?;
         }
         if let Some(limit) = budget.wall_limit {
             if n.is_multiple_of(budget.check_every) && t_start.elapsed().as_secs_f64() > limit {

@@ -70,6 +70,11 @@ pub struct RunOptions {
     /// `energy` stays empty (the service stores records as they come and assembles `/result`
     /// from its store, issue 19 item 1). Off (the default): the result holds them.
     pub stream_energy: bool,
+    /// The caller's stop probe, polled through set-up (polyhedra, the cut, the contact search,
+    /// lumped points, the equilibrium solve) and between steps of every run and trial: when it
+    /// says stop, the run ends with [`RunError::Cancelled`] (step 0 during set-up). The wall
+    /// time (`max_wall_seconds`) is checked at the same places. See [`crate::interrupt`].
+    pub interrupt: crate::interrupt::Interrupt,
 }
 
 /// Why a run produced no result document.
@@ -108,7 +113,12 @@ pub fn run(
     observer: &mut dyn Observer,
 ) -> Result<ResultDoc, RunError> {
     let hash = scene.canonical_hash();
-    let pool = thread_pool(options)?;
+    let limit = match (options.max_wall_seconds, scene.control.max_wall_seconds) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    };
+    let probe = crate::interrupt::Probe::new(options.interrupt.clone(), limit);
+    let pool = thread_pool(options, probe)?;
     pool.install(|| {
         let mut doc = match scene.control.analysis {
             Analysis::Dynamic => dynamic::run_dynamic(scene, hash, options, observer),
@@ -119,9 +129,15 @@ pub fn run(
     })
 }
 
-/// The thread pool a run works in (`options.threads`, else one thread per core).
-fn thread_pool(options: &RunOptions) -> Result<rayon::ThreadPool, RunError> {
-    let mut builder = rayon::ThreadPoolBuilder::new();
+/// The thread pool a run works in (`options.threads`, else one thread per core), each of its
+/// threads polling `probe` ([`crate::interrupt`]).
+fn thread_pool(
+    options: &RunOptions,
+    probe: crate::interrupt::Probe,
+) -> Result<rayon::ThreadPool, RunError> {
+    let mut builder = rayon::ThreadPoolBuilder::new()
+        .start_handler(move |_| crate::interrupt::install(Some(probe.clone())))
+        .exit_handler(|_| crate::interrupt::install(None));
     if let Some(t) = options.threads {
         builder = builder.num_threads(t.max(1));
     }

@@ -134,6 +134,11 @@ pub fn find_contacts(
             let here = Grid::unkey(cell[0].0);
             let mut found = Vec::new();
             for (p, &(_, i)) in cell.iter().enumerate() {
+                // A stop request ends the search early (a crowded cell is quadratic in its
+                // blocks); the caller does not use what it returns then.
+                if p % 64 == 0 && crate::interrupt::requested() {
+                    break;
+                }
                 for &(_, j) in &cell[p + 1..] {
                     let (i, j) = (i as usize, j as usize);
                     if (fixed[i] && fixed[j]) || !overlap(i, j) {

@@ -374,6 +374,10 @@ impl LpBuilder {
         let mut consumed = 0usize;
         while let (Some(f), Some(j)) = (faces.pop(), joints.pop()) {
             consumed += 1;
+            // Stopped early on request: the run ends before the model is used.
+            if consumed.is_multiple_of(1024) && crate::interrupt::requested() {
+                break;
+            }
             if consumed.is_multiple_of(FACE_BATCH) {
                 faces.shrink_to_fit();
                 joints.shrink_to_fit();

@@ -209,7 +209,7 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
         }
         let solid = block_polyhedron(&path, b)?;
         let props = massive_enough(&path, &solid, scene.materials[&b.material].density)?;
-        centroids.push((props.centroid, props.volume.cbrt()));
+        centroids.push((props.centroid, solid.aabb()));
         for (name, v) in [
             ("velocity", &b.velocity),
             ("angular_velocity", &b.angular_velocity),
@@ -226,77 +226,131 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
     if blocks.iter().all(|b| b.fixed) {
         return Err(err("blocks", "every block is fixed: nothing would move"));
     }
-    reject_coincident(blocks, &centroids)
+    reject_coincident(blocks, &centroids, scene.contacts.tolerance)
 }
 
-/// Rejects two blocks whose centroids (nearly) coincide with one inside the other: coincident or
-/// heavily overlapping blocks, which make the set-up's contact search quadratic (issue 19,
-/// item 4). A hash grid of the centroids, so it costs O(n), with a few candidates per block; it
-/// never rejects blocks that do not overlap (the centroid of one lies inside the other), but it
-/// does not find every overlap: only those whose centroids are within 1% of the smaller
-/// block's size.
-fn reject_coincident(blocks: &[BlockSpec], centroids: &[(Vec3, f64)]) -> R {
-    use std::collections::HashMap;
-    const SHARE: f64 = 0.01;
-    const CANDIDATES: usize = 8;
-    let smallest = centroids.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
-    let h = SHARE * smallest;
-    if !(h.is_normal() && h > 0.0) {
+/// Rejects two blocks where the centroid of one lies inside the other (deeper than
+/// `tolerance`): coincident, nested or heavily (partly) overlapping blocks, which make the
+/// set-up's contact search quadratic (issue 19, item 4) and the run meaningless. It never
+/// rejects blocks that do not overlap (a convex block's centroid is interior to it).
+///
+/// The blocks' bounding boxes are binned into a uniform grid (cells the median box extent,
+/// grown until the boxes cover at most 32 cells per block, as the contact search's broad
+/// phase); each block's centroid is tested against the blocks whose boxes cover its cell, at
+/// most [`OVERLAP_CANDIDATES`] of them. So it costs O(n log n), and finds every such overlap
+/// but where more than that many boxes crowd one cell (where the first candidates overlap
+/// anyway). Shallow overlaps (neither centroid inside the other) pass; they crowd no cell.
+fn reject_coincident(blocks: &[BlockSpec], info: &[(Vec3, (Vec3, Vec3))], tolerance: f64) -> R {
+    let Some(grid) = CentroidGrid::new(info) else {
         return Ok(());
-    }
-    let cell = |p: &Vec3| -> Option<[i64; 3]> {
-        let q = [p.x / h, p.y / h, p.z / h];
-        q.iter().all(|x| x.abs() < 1e15).then(|| {
-            [
-                q[0].floor() as i64,
-                q[1].floor() as i64,
-                q[2].floor() as i64,
-            ]
-        })
     };
-    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::with_capacity(centroids.len());
-    for (i, (c, size)) in centroids.iter().enumerate() {
-        let Some(k) = cell(c) else { continue };
-        let mut looked = 0;
-        'cells: for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    let Some(others) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
-                        continue;
-                    };
-                    for &j in others {
-                        looked += 1;
-                        if looked > CANDIDATES {
-                            break 'cells;
-                        }
-                        let (cj, sj) = centroids[j];
-                        if (c - cj).norm() > SHARE * size.min(sj) {
-                            continue;
-                        }
-                        let other = block_polyhedron(&format!("blocks[{j}]"), &blocks[j])?;
-                        let depth = other
-                            .faces
-                            .iter()
-                            .map(|f| f.offset - f.normal.dot(c))
-                            .fold(f64::INFINITY, f64::min);
-                        if depth > 0.0 {
-                            return Err(err(
-                                format!("blocks[{i}]"),
-                                format!(
-                                    "block \"{}\" coincides with or heavily overlaps blocks[{j}] (\"{}\"): its centroid lies inside it, {:.3e} m from its centroid",
-                                    blocks[i].id,
-                                    blocks[j].id,
-                                    (c - cj).norm()
-                                ),
-                            ));
-                        }
+    for (i, (c, _)) in info.iter().enumerate() {
+        let key = grid.key(grid.cell(c));
+        let start = grid.entries.partition_point(|e| e.0 < key);
+        let candidates = grid.entries[start..]
+            .iter()
+            .take_while(|e| e.0 == key)
+            .map(|e| e.1 as usize)
+            .filter(|&j| j != i && contains(&info[j].1, c))
+            .take(OVERLAP_CANDIDATES);
+        for j in candidates {
+            let other = block_polyhedron(&format!("blocks[{j}]"), &blocks[j])?;
+            if depth_inside(&other, c) > tolerance.max(0.0) {
+                let (hi, lo) = (i.max(j), i.min(j));
+                return Err(err(
+                    format!("blocks[{hi}]"),
+                    format!(
+                        "block \"{}\" coincides with or heavily overlaps blocks[{lo}] (\"{}\"): the centroid of \"{}\" lies inside \"{}\", {:.3e} m from its centroid",
+                        blocks[hi].id,
+                        blocks[lo].id,
+                        blocks[i].id,
+                        blocks[j].id,
+                        (c - info[j].0).norm()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn contains(b: &(Vec3, Vec3), p: &Vec3) -> bool {
+    (0..3).all(|k| b.0[k] <= p[k] && p[k] <= b.1[k])
+}
+
+/// The bounding boxes of the blocks binned into a uniform grid: (cell key, block), sorted.
+struct CentroidGrid {
+    origin: Vec3,
+    cell: f64,
+    entries: Vec<(u64, u32)>,
+}
+
+impl CentroidGrid {
+    const BITS: u32 = 21;
+    const MAX: i64 = (1 << Self::BITS) - 1;
+
+    fn new(info: &[(Vec3, (Vec3, Vec3))]) -> Option<CentroidGrid> {
+        let mut lo = Vec3::repeat(f64::INFINITY);
+        let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+        for (_, b) in info {
+            lo = lo.inf(&b.0);
+            hi = hi.sup(&b.1);
+        }
+        let span = (hi - lo).max();
+        let mut ext: Vec<f64> = info.iter().map(|(_, b)| (b.1 - b.0).max()).collect();
+        let mid = ext.len() / 2;
+        let (_, median, _) = ext.select_nth_unstable_by(mid, f64::total_cmp);
+        let mut g = CentroidGrid {
+            origin: lo,
+            cell: median.max(span / (Self::MAX - 2) as f64),
+            entries: Vec::new(),
+        };
+        if !(g.cell.is_normal() && span.is_finite()) {
+            return None;
+        }
+        let limit = 32.0 * info.len() as f64 + 4096.0;
+        while info.iter().map(|(_, b)| g.cells_of(b)).sum::<f64>() > limit {
+            g.cell *= 2.0;
+        }
+        for (i, (_, b)) in info.iter().enumerate() {
+            let (l, h) = (g.cell(&b.0), g.cell(&b.1));
+            for z in l[2]..=h[2] {
+                for y in l[1]..=h[1] {
+                    for x in l[0]..=h[0] {
+                        g.entries.push((g.key([x, y, z]), i as u32));
                     }
                 }
             }
         }
-        grid.entry(k).or_default().push(i);
+        g.entries.sort_unstable();
+        Some(g)
     }
-    Ok(())
+
+    fn cell(&self, p: &Vec3) -> [i64; 3] {
+        [0, 1, 2]
+            .map(|k| (((p[k] - self.origin[k]) / self.cell).floor() as i64).clamp(0, Self::MAX))
+    }
+
+    fn cells_of(&self, b: &(Vec3, Vec3)) -> f64 {
+        let (l, h) = (self.cell(&b.0), self.cell(&b.1));
+        (0..3).map(|k| (h[k] - l[k] + 1) as f64).product()
+    }
+
+    fn key(&self, c: [i64; 3]) -> u64 {
+        c[0] as u64 | (c[1] as u64) << Self::BITS | (c[2] as u64) << (2 * Self::BITS)
+    }
+}
+
+/// Candidates examined per block by [`reject_coincident`].
+const OVERLAP_CANDIDATES: usize = 16;
+
+/// How deep `p` lies inside `solid`, m (negative: outside).
+fn depth_inside(solid: &ConvexPolyhedron, p: &Vec3) -> f64 {
+    solid
+        .faces
+        .iter()
+        .map(|f| f.offset - f.normal.dot(p))
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The block's mass and every principal moment of inertia must be normal positive numbers:

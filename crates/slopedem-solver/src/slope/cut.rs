@@ -187,9 +187,11 @@ pub(super) fn by_joint_sets(
             .flat_map(|&(a, b)| a..=b)
             .collect();
         planes_per_set.push(used.len());
+        // A stop request drops the rest (the run ends before the pieces are read).
         pieces = pieces
             .par_iter()
             .zip(ranges.par_iter())
+            .filter(|_| !crate::interrupt::requested())
             .flat_map_iter(|(p, &(k0, k1))| slice(p, &n, d0, s, k0, k1, si as u32, eps))
             .collect();
     }
@@ -213,6 +215,7 @@ pub(super) fn by_planes(
         let tag = Tag::Plane(pi as u32);
         pieces = pieces
             .par_iter()
+            .filter(|_| !crate::interrupt::requested())
             .flat_map_iter(|p| {
                 let mut p = p.clone();
                 retag_coincident(&mut p, &plane, c.eps, tag);

@@ -163,6 +163,9 @@ fn search(
     // costs at most about that many linear solves (deterministically: a count, not a clock).
     let mut budget = PCG_BUDGET * (eq.iterations + 50);
     for round in 0..MAX_ROUNDS {
+        if crate::interrupt::requested() {
+            return Err("interrupted: the run was asked to stop".to_string());
+        }
         let changed = classify(model, mode, shift, rule, FORCE_RESOLUTION * w);
         if changed == 0 {
             let mut sys = System::new(model);

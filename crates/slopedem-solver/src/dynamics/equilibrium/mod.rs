@@ -270,6 +270,9 @@ pub enum EquilibriumError {
         /// ‖K·u − f‖/‖f‖ reached.
         residual: f64,
     },
+    /// The run was asked to stop ([`crate::interrupt`]) while the solve ran.
+    #[error("interrupted: the run was asked to stop")]
+    Interrupted,
     /// PCG hit its iteration cap.
     #[error("PCG did not converge in {iterations} iterations (relative residual {residual:e})")]
     NotConverged {

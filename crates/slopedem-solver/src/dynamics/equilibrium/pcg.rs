@@ -128,6 +128,9 @@ pub(crate) fn solve(
     let mut rn = nf;
     let mut scratch = Vec::new();
     for it in 1..=opts.max_iterations {
+        if it % 16 == 0 && crate::interrupt::requested() {
+            return Err(EquilibriumError::Interrupted);
+        }
         sys.apply_with(m, &p, &mut q, &mut scratch);
         let pq = dot(&p, &q);
         // A direction of zero or negative energy: a mechanism, relative to the preconditioned
