@@ -24,7 +24,9 @@
 //!   stiffness), so without `control.dt` the bound is max_steps / record_every. A factor-of-safety
 //!   search stores at most `fos.max_trials` + 1 such runs.
 //! - **memory**: per block, vertex, contact, LP and record held in memory, the constants below
-//!   (measured on the 100³ grid and issue 19's runs, rounded up).
+//!   (measured on the 100³ grid and issue 19's runs, rounded up); plus, for a run started from
+//!   equilibrium (`control.initial`), the model state the start copies and its solve: the
+//!   Cholesky factor (at most 128 MiB, then PCG) or PCG's vectors, whichever is larger.
 
 use crate::contact::LpRule;
 use crate::scene::{Analysis, Scene, SceneError};
@@ -44,6 +46,20 @@ pub const LP_BYTES: u64 = 64;
 /// order. The service streams a dynamic run's records to its store and holds none of them
 /// (issue 19, item 1: it held the whole document, 2 KB a record, and peaked at 7.9 GB for 4 M).
 pub const RECORD_BYTES: u64 = 48;
+/// Bytes per block of the state the equilibrium start copies (the model's block state, 421
+/// bytes, kept to restore it if the solve fails, and the linear system's own per-block data).
+pub const EQ_STATE_BLOCK_BYTES: u64 = 2 * 421;
+/// Bytes per lumped point of the same copies (its shear, cohesion and tension state).
+pub const EQ_STATE_LP_BYTES: u64 = 2 * 32;
+/// Bytes per block of the PCG path of the equilibrium solve: eight vectors of the six
+/// unknowns (x, r, z, q, p, the load, the scratch of the matrix-free product) and the
+/// block-Jacobi preconditioner's inverted 6×6 block.
+pub const EQ_PCG_BLOCK_BYTES: u64 = 8 * 6 * 8 + 36 * 8;
+/// Bytes of the Cholesky path at most: the factor, capped at
+/// [`crate::dynamics::equilibrium::EquilibriumOptions::max_factor_bytes`] (128 MiB) before
+/// the solver falls back to PCG, and as much again for the assembled matrix and faer's
+/// symbolic analysis and workspace.
+pub const EQ_FACTOR_BYTES: u64 = 2 * (128 << 20);
 /// Corners assumed per contact polygon of a generated (slope-form) block.
 const GENERATED_FACE_CORNERS: f64 = 6.0;
 /// Faces assumed per generated block.
@@ -101,6 +117,8 @@ pub struct Estimate {
     pub lp_bytes: u64,
     /// The memory of the records alone, bytes.
     pub record_bytes: u64,
+    /// The memory of the equilibrium start alone (0 for a start at rest), bytes.
+    pub equilibrium_bytes: u64,
 }
 
 impl Estimate {
@@ -186,12 +204,14 @@ pub fn estimate(scene: &Scene) -> Estimate {
     let record_bytes = records_per_run
         .saturating_mul(RECORD_BYTES)
         .saturating_mul(held_runs);
+    let equilibrium_bytes = equilibrium_bytes(scene, blocks, lps);
     let memory_bytes = blocks
         .saturating_mul(BLOCK_BYTES)
         .saturating_add(polyhedron_vertices.saturating_mul(VERTEX_BYTES))
         .saturating_add(contacts.saturating_mul(CONTACT_BYTES))
         .saturating_add(lp_bytes)
-        .saturating_add(record_bytes);
+        .saturating_add(record_bytes)
+        .saturating_add(equilibrium_bytes);
     Estimate {
         blocks,
         vertices,
@@ -203,7 +223,22 @@ pub fn estimate(scene: &Scene) -> Estimate {
         memory_bytes,
         lp_bytes,
         record_bytes,
+        equilibrium_bytes,
     }
+}
+
+/// The equilibrium start's memory on top of the model (`control.initial`): the model state
+/// it copies, and the larger of its two solvers' needs (the Cholesky factor is used only
+/// under its cap; beyond it, PCG), since which one runs is known only once the block graph is.
+fn equilibrium_bytes(scene: &Scene, blocks: u64, lps: u64) -> u64 {
+    if scene.initial() != crate::scene::Initial::Equilibrium {
+        return 0;
+    }
+    let state = blocks
+        .saturating_mul(EQ_STATE_BLOCK_BYTES)
+        .saturating_add(lps.saturating_mul(EQ_STATE_LP_BYTES));
+    let solve = EQ_FACTOR_BYTES.max(blocks.saturating_mul(EQ_PCG_BLOCK_BYTES));
+    state.saturating_add(solve)
 }
 
 fn saturating_f64(x: f64) -> u64 {
@@ -324,8 +359,17 @@ impl Limits {
         }
         if e.memory_bytes > self.max_job_memory_bytes {
             // The path of the largest part of the estimate.
-            let blocks_bytes = e.memory_bytes - e.lp_bytes - e.record_bytes;
-            let (path, what) = if e.lp_bytes >= blocks_bytes && e.lp_bytes >= e.record_bytes {
+            let blocks_bytes = e.memory_bytes - e.lp_bytes - e.record_bytes - e.equilibrium_bytes;
+            let largest = blocks_bytes.max(e.lp_bytes).max(e.record_bytes);
+            let (path, what) = if e.equilibrium_bytes > largest {
+                (
+                    "control.initial",
+                    format!(
+                        "the equilibrium start's solve and its copy of the model state ({} of it; \"at_rest\" needs none)",
+                        mib(e.equilibrium_bytes)
+                    ),
+                )
+            } else if e.lp_bytes >= blocks_bytes && e.lp_bytes >= e.record_bytes {
                 (
                     "contacts.lp_refine",
                     format!(
@@ -448,6 +492,39 @@ mod tests {
         s.control.dt = None;
         let over = Limits::default().over(&s, &estimate(&s));
         assert_eq!(over[0].0, "control.record_every", "{over:?}");
+    }
+
+    #[test]
+    fn the_equilibrium_start_counts_its_solve_and_state() {
+        let mut s = scene(include_str!("../../../examples/sliding-block.json"));
+        s.control.initial = Some(crate::scene::Initial::AtRest);
+        let rest = estimate(&s);
+        assert_eq!(rest.equilibrium_bytes, 0);
+        s.control.initial = Some(crate::scene::Initial::Equilibrium);
+        let eq = estimate(&s);
+        // Two blocks: the factor's cap dominates.
+        assert!(eq.equilibrium_bytes >= EQ_FACTOR_BYTES, "{eq:?}");
+        assert_eq!(eq.memory_bytes, rest.memory_bytes + eq.equilibrium_bytes);
+        // Over a 200 MiB budget only because of the start: control.initial is named.
+        let limits = Limits {
+            max_job_memory_bytes: 200 << 20,
+            ..Limits::default()
+        };
+        assert_eq!(limits.over(&s, &rest), Vec::new());
+        let over = limits.over(&s, &eq);
+        assert_eq!(over.len(), 1, "{over:?}");
+        assert_eq!(over[0].0, "control.initial", "{over:?}");
+        // A million blocks from equilibrium: PCG's vectors and the copied state per block.
+        let proto = s.blocks.as_ref().unwrap()[1].clone();
+        let mut blocks = vec![s.blocks.as_ref().unwrap()[0].clone()];
+        for i in 0..1_000_000 {
+            let mut b = proto.clone();
+            b.id = format!("g{i}");
+            blocks.push(b);
+        }
+        s.blocks = Some(blocks);
+        let e = estimate(&s);
+        assert!(e.equilibrium_bytes >= 1_000_001 * (EQ_STATE_BLOCK_BYTES + EQ_PCG_BLOCK_BYTES));
     }
 
     #[test]
