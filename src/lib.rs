@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod bench_http;
+pub mod bench_soak;
 pub mod http;
 pub mod net;
 mod server;

@@ -43,6 +43,10 @@ enum BenchCommand {
     /// Requests per second of the service's routes and the energy store's write/read time
     /// (issue 3).
     Http(slopedem::bench_http::BenchHttpArgs),
+    /// A live server (`--workers 2`) under random valid, invalid, huge and slow requests and
+    /// cancels, killed with SIGKILL and restarted every minute; prints status counts, the RSS
+    /// curve, /healthz latency, lost or duplicated jobs and `PRAGMA integrity_check` (issue 19).
+    Soak(slopedem::bench_soak::BenchSoakArgs),
 }
 
 #[derive(clap::Args)]
@@ -82,6 +86,7 @@ fn bench(which: BenchCommand) -> anyhow::Result<()> {
     match which {
         BenchCommand::Solver(b) => slopedem_bench::main(&b),
         BenchCommand::Http(h) => slopedem::bench_http::bench_http(h),
+        BenchCommand::Soak(s) => slopedem::bench_soak::bench_soak(s),
     }
 }
 

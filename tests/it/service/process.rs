@@ -178,6 +178,34 @@ fn bench_http_prints_one_json_line_with_rates_and_store_timings() {
     assert!(line["energy_store"]["read_seconds"].as_f64().unwrap() > 0.0);
 }
 
+#[test]
+fn bench_soak_loses_and_duplicates_no_job_across_kill_9_restarts() {
+    let out = Command::new(env!("CARGO_BIN_EXE_slopedem"))
+        .args(["bench", "soak", "--seconds", "16", "--restart-every", "6"])
+        .output()
+        .expect("slopedem bench soak");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("a JSON report");
+    assert_eq!(r["bench"], "soak");
+    assert_eq!(r["restarts_kill_9"], 2, "{r}");
+    let jobs = &r["jobs"];
+    assert!(jobs["acknowledged"].as_u64().unwrap() > 0, "{r}");
+    for k in ["lost", "duplicated", "unfinished", "failed_without_reason"] {
+        assert_eq!(jobs[k], 0, "{k}: {r}");
+    }
+    assert_eq!(jobs["stored"], jobs["acknowledged"], "{r}");
+    assert_eq!(r["integrity_check"], "ok", "{r}");
+    let codes = r["requests_by_status"].as_object().unwrap();
+    assert!(codes.keys().all(|k| !k.starts_with('5')), "{r}");
+    for k in ["202", "400", "413", "415", "422"] {
+        assert!(codes.contains_key(k), "no {k}: {r}");
+    }
+}
+
 crate::both_stores!(
     sigterm_requeues_the_running_job_and_exits_zero,
     after_kill_9_the_next_server_finishes_the_job_with_clean_history,
