@@ -330,7 +330,12 @@ paths:
       tags: [results]
       operationId: getJobResult
       summary: The full result document (contract section 2), once done
-      description: The same document `slopedem run` writes for the scene.
+      description: >-
+        The same document `slopedem run` writes for the scene, assembled from the stored summary,
+        energy series and final blocks and streamed (chunked; the energy series a page at a
+        time, so its size is not bounded by the server's memory). Fields come in another order
+        than `slopedem run` writes them. A store failure after the first byte ends the body
+        early (invalid JSON) rather than with an error document.
       parameters:
         - $ref: "#/components/parameters/JobId"
       responses:

@@ -273,7 +273,7 @@ async fn client(soak: Arc<Soak>, mut rng: Rng, end: Instant) {
 /// A valid scene: short runs mostly, a slow one (until the wall-time limit) sometimes.
 fn valid_scene(rng: &mut Rng) -> String {
     let mut v: Value = serde_json::from_str(SCENE).unwrap_or(Value::Null);
-    if rng.below(10) == 0 {
+    if rng.below(60) == 0 {
         v["control"]["duration"] = json!(1e9);
         v["control"]["max_steps"] = json!(20_000_000);
         v["control"]["record_every"] = json!(100);
