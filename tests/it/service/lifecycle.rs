@@ -262,6 +262,15 @@ async fn a_factor_of_safety_job_stores_every_trial_and_the_report(db: TestDb) {
     let fos = doc.fos.as_ref().expect("fos in the stored result");
     assert_eq!(fos.factor.to_bits(), want_fos.factor.to_bits());
     assert_eq!(fos.trials.len(), want_fos.trials.len());
+    // The document's energy, assembled from the store, is the shown trial's series, and its
+    // blocks are the shown trial's final states (issue 19, item 1).
+    assert!(!expected.energy.is_empty());
+    assert_eq!(
+        doc.energy, expected.energy,
+        "shown trial {}",
+        fos.shown_trial
+    );
+    assert_eq!(doc.blocks, expected.blocks);
     let summary = client.get("/v1/jobs/{id}/summary", &[&id], "").await;
     assert_eq!(
         summary.json["fos"]["factor"].as_f64().map(f64::to_bits),
