@@ -73,3 +73,47 @@ fn the_wall_time_limit_ends_set_up_at_step_0() {
     );
     assert!(t0.elapsed() < Duration::from_secs(3), "{:?}", t0.elapsed());
 }
+
+/// Cancels at the first step of a strength-reduction trial it is told of (trial >= 1).
+#[derive(Default)]
+struct CancelInATrial {
+    records: u64,
+}
+
+impl slopedem_solver::analysis::Observer for CancelInATrial {
+    fn on_energy(&mut self, _trial: u32, _record: &slopedem_solver::result::EnergyRecord) {
+        self.records += 1;
+    }
+    fn on_step(
+        &mut self,
+        p: &slopedem_solver::analysis::Progress,
+    ) -> slopedem_solver::analysis::Control {
+        if p.trial >= 1 && p.step > 0 {
+            slopedem_solver::analysis::Control::Cancel
+        } else {
+            slopedem_solver::analysis::Control::Continue
+        }
+    }
+}
+
+#[test]
+fn a_streaming_search_tells_its_observer_while_trials_run() {
+    // Streaming, a trial's steps and records reach the caller's observer as the trial runs
+    // (nothing is held until the round ends), so a cancel stops the trial mid-run.
+    let scene = crate::fos::cohesive_slab_fos_scene().0.to_string();
+    let scene = slopedem_solver::scene::parse_scene(&scene).unwrap();
+    let mut o = CancelInATrial::default();
+    let r = run(scene.clone(), &options(Interrupt::default(), None), &mut o);
+    match r {
+        Err(RunError::Cancelled { step }) => assert!(step > 0, "cancelled at step {step}"),
+        other => panic!("{:?}", other.err()),
+    }
+    // Not streaming (the behaviour before, and still `slopedem run`'s), each trial's calls
+    // are recorded and replayed in trial order once its round ends: the observer never sees
+    // a trial's steps, so it cannot stop one, and the search runs to its end.
+    let mut o = CancelInATrial::default();
+    let mut opts = options(Interrupt::default(), None);
+    opts.stream_energy = false;
+    let doc = run(scene, &opts, &mut o).expect("the search ends");
+    assert!(doc.fos.is_some() && o.records > 0);
+}

@@ -41,9 +41,9 @@ pub const CONTACT_BYTES: u64 = 400;
 /// Bytes per lumped point: the model's 56 plus its set-up geometry (issue 19: 14³ with
 /// `lp_refine` 5, 31 M LPs, took 1.65 GB).
 pub const LP_BYTES: u64 = 64;
-/// Bytes per energy record held in memory: by `slopedem run`, whose result holds one run's
-/// series, and by a factor-of-safety round, whose trials' records wait to be replayed in trial
-/// order. The service streams a dynamic run's records to its store and holds none of them
+/// Bytes per energy record held in memory by `slopedem run`: its result holds one run's
+/// series, and a factor-of-safety round's trials' records wait to be replayed in trial order.
+/// The service streams every run's and trial's records to its store and holds none of them
 /// (issue 19, item 1: it held the whole document, 2 KB a record, and peaked at 7.9 GB for 4 M).
 pub const RECORD_BYTES: u64 = 48;
 /// Bytes per block of the state the equilibrium start copies (the model's block state, 421

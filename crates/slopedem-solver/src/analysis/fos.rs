@@ -62,6 +62,38 @@ impl Recorded {
     }
 }
 
+/// A trial's observer when the run streams its energy ([`RunOptions::stream_energy`]): the
+/// caller's observer, shared by the round's parallel trials, sees every record and flag as the
+/// trial makes it (nothing is buffered) and every [`FORWARD_EVERY`]th step, where it can stop
+/// the trial. Calls of different trials interleave; each trial's own stay in order.
+struct Forward<'a, 'o, 'd>(&'a std::sync::Mutex<&'o mut (dyn Observer + 'd)>);
+
+/// Steps between a streaming trial's calls of the caller's `on_step`.
+const FORWARD_EVERY: u64 = 64;
+
+impl Forward<'_, '_, '_> {
+    fn with<T>(&self, f: impl FnOnce(&mut dyn Observer) -> T) -> T {
+        let mut o = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        f(&mut **o)
+    }
+}
+
+impl Observer for Forward<'_, '_, '_> {
+    fn on_energy(&mut self, trial: u32, record: &EnergyRecord) {
+        self.with(|o| o.on_energy(trial, record));
+    }
+    fn on_slide_flag(&mut self, trial: u32, step: u64, block: usize, id: &str, sliding: bool) {
+        self.with(|o| o.on_slide_flag(trial, step, block, id, sliding));
+    }
+    fn on_step(&mut self, progress: &Progress) -> Control {
+        if progress.step.is_multiple_of(FORWARD_EVERY) {
+            self.with(|o| o.on_step(progress))
+        } else {
+            Control::Continue
+        }
+    }
+}
+
 struct TrialResult {
     index: u32,
     run: Run,
@@ -207,6 +239,7 @@ impl Trials {
         factor: f64,
         index: u32,
         options: &RunOptions,
+        forward: Option<&mut Forward<'_, '_, '_>>,
     ) -> Result<TrialResult, RunError> {
         let t = Instant::now();
         let mut b = self.base.clone();
@@ -228,7 +261,11 @@ impl Trials {
         );
         let mut recorded = Recorded::default();
         let sim = Simulation::new(b, self.dt);
-        let run = drive(scene, sim, &mut rule, index, options, &mut recorded, t)?;
+        let observer: &mut dyn Observer = match forward {
+            Some(f) => f,
+            None => &mut recorded,
+        };
+        let run = drive(scene, sim, &mut rule, index, options, observer, t)?;
         let summary = FosTrial {
             factor,
             verdict: if run.end.failed { "failed" } else { "stable" }.to_string(),
@@ -309,9 +346,16 @@ fn search(
             .map(|(k, &f)| (f, next_index + k as u32))
             .collect();
         next_index += candidates.len() as u32;
+        // Streaming: the trials tell the caller's observer as they go; else each trial's calls
+        // are recorded and replayed in trial order (deterministic for any thread count).
+        let shared = std::sync::Mutex::new(&mut *observer);
         let results: Vec<Result<TrialResult, RunError>> = indexed
             .par_iter()
-            .map(|&(f, i)| trials.run(scene, spec, f, i, options))
+            .map(|&(f, i)| {
+                let mut forward = Forward(&shared);
+                let forward = options.stream_energy.then_some(&mut forward);
+                trials.run(scene, spec, f, i, options, forward)
+            })
             .collect();
         let round = results.into_iter().collect::<Result<Vec<_>, _>>()?;
         for r in round {
