@@ -19,3 +19,4 @@ mod pg_hosts;
 mod pg_store;
 mod process;
 mod store;
+mod streaming;

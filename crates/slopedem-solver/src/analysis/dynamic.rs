@@ -29,7 +29,7 @@ pub struct Run {
     pub built: Built,
     /// The time step.
     pub dt: f64,
-    /// Energy records.
+    /// Energy records (empty when [`RunOptions::stream_energy`]: they went to the observer).
     pub energy: Vec<EnergyRecord>,
     /// First sliding step per block (scene order).
     pub first_sliding: Vec<Option<u64>>,
@@ -66,6 +66,9 @@ pub struct Prepared {
 /// rest is kept in [`Prepared::scene`]. The kinematic check reads the assembly first
 /// (the same blocks and contact faces), then set-up ([`crate::dynamics::build_model`])
 /// consumes it.
+///
+/// Every stage stops early when the run is asked to stop ([`crate::interrupt`]); its output is
+/// then not used: the check after it ends the run (cancelled, or over its wall time, at step 0).
 pub fn prepare(scene: Scene) -> Result<Prepared, RunError> {
     prepare_observed(scene, &mut super::NoObserver)
 }
@@ -76,8 +79,11 @@ pub fn prepare_observed(
     mut scene: Scene,
     observer: &mut dyn Observer,
 ) -> Result<Prepared, RunError> {
+    use crate::interrupt::check;
     let t0 = Instant::now();
-    let assembly = crate::assembly::assemble(&mut scene)?;
+    let assembly = crate::assembly::assemble(&mut scene);
+    check(0)?;
+    let assembly = assembly?;
     if observer.wants_geometry() {
         observer.on_geometry(&crate::geometry::GeometryDoc::of(&assembly));
     }
@@ -86,7 +92,10 @@ pub fn prepare_observed(
     let kinematics = (assembly.slope.is_some() || scene.control.analysis == Analysis::Fos)
         .then(|| super::kinematics::report(&scene, &assembly))
         .flatten();
-    let mut built = crate::dynamics::build_model(&scene, assembly, None)?;
+    check(0)?;
+    let built = crate::dynamics::build_model(&scene, assembly, None);
+    check(0)?;
+    let mut built = built?;
     if scene.initial() == Initial::Equilibrium {
         // A factor-of-safety search treats joints as perfectly plastic (bonds lost only where
         // an LP opens), a dynamic run by the contract's peak-then-residual rule.
@@ -95,6 +104,7 @@ pub fn prepare_observed(
             Analysis::Dynamic => StrengthRule::LostOnSlipOrOpen,
         };
         let w = start_from_equilibrium(&mut built, &EquilibriumOptions::default(), rule);
+        check(0)?;
         built.warnings.extend(w);
     }
     let mut p = choose_time_step(scene, built, t0)?;
@@ -252,7 +262,11 @@ impl Budget {
 /// The energy records, sliding flags and peak kinetic energy of a run as it goes.
 struct Recorder {
     trial: u32,
+    /// Whether `energy` keeps the records (else they go to the observer only).
+    keep: bool,
     energy: Vec<EnergyRecord>,
+    /// Step of the last record.
+    last_step: Option<u64>,
     flags: Vec<bool>,
     first_sliding: Vec<Option<u64>>,
     peak: f64,
@@ -260,11 +274,13 @@ struct Recorder {
 }
 
 impl Recorder {
-    fn new(sim: &Simulation, trial: u32) -> Self {
+    fn new(sim: &Simulation, trial: u32, keep: bool) -> Self {
         let built = sim.built();
         Recorder {
             trial,
+            keep,
             energy: Vec::new(),
+            last_step: None,
             flags: vec![false; built.model.blocks.n_free],
             first_sliding: vec![None; built.ids.len()],
             peak: 0.0,
@@ -309,16 +325,24 @@ impl Recorder {
             kinetic_nonsliding: (ek - sliding_ek).max(0.0),
             sliding_blocks: count,
         };
-        observer.on_energy(self.trial, &rec);
-        self.energy.push(rec);
+        self.push(rec, observer);
         rec
+    }
+
+    /// Hands a record to the observer, and keeps it unless streaming.
+    fn push(&mut self, rec: EnergyRecord, observer: &mut dyn Observer) {
+        observer.on_energy(self.trial, &rec);
+        self.last_step = Some(rec.step);
+        if self.keep {
+            self.energy.push(rec);
+        }
     }
 
     /// The run ended at the simulation's step: record there if a divergence between records
     /// stopped it, and hand everything over.
     fn finish(mut self, sim: Simulation, end: RunEnd, observer: &mut dyn Observer) -> Run {
         let n = sim.step();
-        if self.energy.last().map(|r| r.step) != Some(n) {
+        if self.last_step != Some(n) {
             let ek: f64 = sim.model().blocks.kinetic.iter().sum();
             if ek.is_finite() {
                 let rec = EnergyRecord {
@@ -328,8 +352,7 @@ impl Recorder {
                     kinetic_nonsliding: ek,
                     sliding_blocks: 0,
                 };
-                observer.on_energy(self.trial, &rec);
-                self.energy.push(rec);
+                self.push(rec, observer);
             }
         }
         Run {
@@ -358,7 +381,7 @@ pub fn drive(
 ) -> Result<Run, RunError> {
     let budget = Budget::new(scene, sim.dt(), options);
     let mut guard = DivergenceGuard::new(&sim);
-    let mut rec = Recorder::new(&sim, trial);
+    let mut rec = Recorder::new(&sim, trial, !options.stream_energy);
     loop {
         let n = sim.step();
         let last = n == budget.n_steps;
@@ -401,6 +424,10 @@ pub fn drive(
         };
         if observer.on_step(&progress) == Control::Cancel {
             return Err(RunError::Cancelled { step: n });
+        }
+        if n.is_multiple_of(budget.check_every) {
+            // The caller's probe: a search's trials run with observers that cannot cancel.
+            crate::interrupt::check(n)?;
         }
         if let Some(limit) = budget.wall_limit {
             if n.is_multiple_of(budget.check_every) && t_start.elapsed().as_secs_f64() > limit {
