@@ -23,7 +23,6 @@
 #[cfg(target_arch = "x86_64")]
 use super::lanes::{F4, MF4};
 use super::lanes::{M4, P4};
-use super::loads::{water_forces, Water};
 use super::model::{BlockState, Contacts, LumpedPoints, LANES};
 use super::par::SharedMut;
 use super::plan::StrengthLoss;
@@ -62,10 +61,6 @@ struct Ctx<'a> {
     vel: &'a [[f64; 3]],
     omega: &'a [[f64; 3]],
     chunks: &'a [usize],
-    /// Water resultants per contact (U, Q; empty without water) and their work account.
-    water_u: &'a [f64],
-    water_q: &'a [[f64; 3]],
-    water_work: SharedMut<f64>,
     /// Free blocks come first in model order: a block index ≥ this is fixed.
     n_free: usize,
     dt_shear: f64,
@@ -360,12 +355,7 @@ macro_rules! chunk_body {
                 x.dissipated.range(c0, c1),
             )
         };
-        // SAFETY: this chunk's own contact range, as above (an empty slice without water).
-        let water_work = if x.water_u.is_empty() {
-            &mut [][..]
-        } else {
-            unsafe { x.water_work.range(c0, c1) }
-        };
+        // SAFETY: this chunk's own LP range, as above.
         // SAFETY: this chunk's own LP range, as above.
         let (sx, sy, sz) = unsafe { (x.sx.range(l0, l1), x.sy.range(l0, l1), x.sz.range(l0, l1)) };
         let (cohesion, tension) = if COH {
@@ -409,9 +399,6 @@ macro_rules! chunk_body {
                 lane_group!($V, $M, x, g, l, j, sums, sx, sy, sz, cohesion, tension);
                 l += LANES;
             }
-            if !x.water_u.is_empty() && x.water_u[ci] != 0.0 {
-                add_water::<ROT>(x, ci, &g, &mut sums, &mut water_work[ci - c0]);
-            }
             let o = ci - c0;
             force[o] = sums.f;
             if ROT {
@@ -429,29 +416,6 @@ macro_rules! chunk_body {
             }
         }
     }};
-}
-
-/// Adds contact `ci`'s water force (`loads.rs`: U along the current normal, its moments from
-/// the set-up moment Q turned with each block) to its sums, and the water's work over the
-/// step to `work`.
-#[inline(never)]
-fn add_water<const ROT: bool>(
-    x: &Ctx,
-    ci: usize,
-    g: &ContactFrame,
-    sums: &mut Sums,
-    work: &mut f64,
-) {
-    let turns = ROT.then_some((&g.ta, &g.tb));
-    let (f, ma, mb) = water_forces(x.water_u[ci], x.water_q[ci], g.n, turns, g.db);
-    sums.f = add(sums.f, f);
-    let mut power = dot(f, sub(g.vb, g.va));
-    if ROT {
-        sums.ma = add(sums.ma, ma);
-        sums.mb = add(sums.mb, mb);
-        power += dot(g.wb, mb) + dot(g.wa, ma);
-    }
-    *work += power * x.dt_shear;
 }
 
 /// Which blocks a contact at its strength limit flags sliding (bit 0: a, bit 1: b): each
@@ -498,7 +462,6 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
     blocks: &BlockState,
     c: &mut Contacts,
     lp: &mut LumpedPoints,
-    water: &mut Water,
     chunks: &[usize],
     dt_shear: f64,
     loss: StrengthLoss,
@@ -534,9 +497,6 @@ pub(crate) fn contact_pass<const ROT: bool, const COH: bool, const CD: bool, con
         vel: &blocks.vel,
         omega: &blocks.omega,
         chunks,
-        water_u: &water.uplift,
-        water_q: &water.moment,
-        water_work: SharedMut::new(&mut water.work),
         n_free: blocks.n_free,
         dt_shear,
         loss,

@@ -3,7 +3,7 @@
 
 use super::integrate::{self, KickMode};
 use super::kernel::contact_pass;
-use super::loads::{anchor_pass, Anchored};
+use super::loads::{anchor_pass, water_pass, Anchored};
 use super::model::Model;
 use super::par::chunk_bounds;
 use super::plan::StepPlan;
@@ -61,7 +61,6 @@ impl Stepper {
                     &m.blocks,
                     &mut m.contacts,
                     &mut m.lps,
-                    &mut m.loads.water,
                     &self.contact_chunks,
                     dt_shear,
                     p.strength_loss,
@@ -85,6 +84,13 @@ impl Stepper {
             (true, true, false, true) => pass!(true, true, false, true),
             (true, true, true, false) => pass!(true, true, true, false),
             (true, true, true, true) => pass!(true, true, true, true),
+        }
+        if p.water {
+            if p.rotation {
+                water_pass::<true>(m, &self.contact_chunks, dt_shear)
+            } else {
+                water_pass::<false>(m, &self.contact_chunks, dt_shear)
+            }
         }
         if p.anchors {
             anchor_pass(m, dt_shear);

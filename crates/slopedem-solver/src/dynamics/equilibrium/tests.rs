@@ -109,7 +109,6 @@ fn kernel_net(m: &Model) -> Vec<[f64; 6]> {
         &k.blocks,
         &mut k.contacts,
         &mut k.lps,
-        &mut k.loads.water,
         &chunks,
         0.0,
         StrengthLoss::Never,

@@ -5,7 +5,7 @@
 //! - **Water** ([`Water`]): the pressure does not change while the contact topology is fixed,
 //!   so set-up integrates it over each contact polygon (`crate::loads::Phreatic::resultant`):
 //!   U = ∫u dA, N, and its first moment Q = ∫u·(p − x_a) dA, N·m, about a's centroid in the
-//!   set-up frame. The contact pass ([`super::kernel`]) adds, per wet contact, n·U on b (it
+//!   set-up frame. The water pass, after the contact pass, adds per wet contact n·U on b (it
 //!   pushes the blocks apart, as the spring's compression does) and the moments
 //!   −(R_a·Q)×n on a and (R_b·Q + U·d_b)×n on b ([`water_forces`]): the pressure turned with the
 //!   face, for the cost of one contact and exactly the integral the limit-equilibrium check
@@ -174,6 +174,77 @@ pub(crate) fn water_forces(
     };
     let qb = add(qb, scale(db, u));
     (scale(n, u), scale(cross(qa, n), -1.0), cross(qb, n))
+}
+
+/// Adds the water forces of every wet contact to the contact pass's sums (module docs) and
+/// their work over `dt`, in parallel over the contact pass's fixed `chunks` (each contact's
+/// sums and work are its own, so the result does not depend on the thread count). A separate
+/// pass, so that the contact kernel of a dry scene is exactly as before.
+pub(crate) fn water_pass<const ROT: bool>(m: &mut Model, chunks: &[usize], dt: f64) {
+    use super::par::SharedMut;
+    use rayon::prelude::*;
+    let b = &m.blocks;
+    let w = &mut m.loads.water;
+    let super::model::Contacts {
+        a,
+        b: cb,
+        normal,
+        arm_b,
+        force,
+        moment_a,
+        moment_b,
+        ..
+    } = &mut m.contacts;
+    let (force, moment_a, moment_b) = (
+        SharedMut::new(force),
+        SharedMut::new(moment_a),
+        SharedMut::new(moment_b),
+    );
+    let (uplift, moment, work) = (&w.uplift, &w.moment, SharedMut::new(&mut w.work));
+    let motion = |i: usize| {
+        if i < b.n_free {
+            (b.vel[i], b.omega[i])
+        } else {
+            ([0.0; 3], [0.0; 3])
+        }
+    };
+    (0..chunks.len() - 1).into_par_iter().for_each(|k| {
+        let (c0, c1) = (chunks[k], chunks[k + 1]);
+        // SAFETY: the chunks are disjoint contact ranges; each task touches only its own.
+        let (f_out, ma_out, mb_out, w_out) = unsafe {
+            (
+                force.range(c0, c1),
+                moment_a.range(c0, c1),
+                moment_b.range(c0, c1),
+                work.range(c0, c1),
+            )
+        };
+        for ci in c0..c1 {
+            let u = uplift[ci];
+            if u == 0.0 {
+                continue;
+            }
+            let (ia, ib) = (a[ci] as usize, cb[ci] as usize);
+            let (n, turns, db) = if ROT {
+                let (ta, tb) = (&b.turn[ia], &b.turn[ib]);
+                let n = super::v3::contact_normal(ta, tb, normal[ci], ia.max(ib) >= b.n_free);
+                (n, Some((ta, tb)), mat_vec(tb, arm_b[ci]))
+            } else {
+                (normal[ci], None, arm_b[ci])
+            };
+            let (f, ma, mb) = water_forces(u, moment[ci], n, turns, db);
+            let o = ci - c0;
+            f_out[o] = add(f_out[o], f);
+            let ((va, wa), (vb, wb)) = (motion(ia), motion(ib));
+            let mut power = dot(f, sub(vb, va));
+            if ROT {
+                ma_out[o] = add(ma_out[o], ma);
+                mb_out[o] = add(mb_out[o], mb);
+                power += dot(wb, mb) + dot(wa, ma);
+            }
+            w_out[o] += power * dt;
+        }
+    });
 }
 
 /// Computes the point-load and bolt forces at the current state into the per-block buffer,
