@@ -394,7 +394,7 @@ pub fn parse_record(text: &str) -> Result<TextRecord, String> {
         1 => return Err("a time,accel record needs at least two lines".into()),
         _ => {
             let dt = (times[times.len() - 1] - times[0]) / (times.len() - 1) as f64;
-            if !(dt > 0.0) {
+            if dt.is_nan() || dt <= 0.0 {
                 return Err("times must increase".into());
             }
             if let Some(k) = (0..times.len())

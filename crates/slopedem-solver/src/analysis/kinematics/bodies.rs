@@ -15,6 +15,7 @@ use crate::slope::FaceSource;
 use std::collections::BTreeMap;
 
 /// One contact face of a body, seen from the body.
+#[derive(Clone, Copy)]
 pub(super) struct BodyFace {
     /// Outward unit normal (from the body into the neighbour).
     pub(super) n: Vec3,
