@@ -10,7 +10,7 @@
 //! centred update of seed eq. 1 with cβ = 0, see `damping.rs`) and
 //! [`super::loads::Anchored`] (point loads and bolts, see `loads/`). Water acts on contact
 //! faces, so it is a pass over the wet contacts after the contact pass instead (`loads/`,
-//! [`super::loads::water_forces`]).
+//! `loads::water_forces`).
 //!
 //! The terms of a scene are a tuple type chosen once per step by the plan
 //! ([`super::StepPlan`], resolved in `stepper.rs`), so the block pass is monomorphised on

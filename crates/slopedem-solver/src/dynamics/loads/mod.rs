@@ -7,7 +7,7 @@
 //!   U = ∫u dA, N, and its first moment Q = ∫u·(p − x_a) dA, N·m, about a's centroid in the
 //!   set-up frame. The water pass, after the contact pass, adds per wet contact n·U on b (it
 //!   pushes the blocks apart, as the spring's compression does) and the moments
-//!   −(R_a·Q)×n on a and (R_b·Q + U·d_b)×n on b ([`water_forces`]): the pressure turned with the
+//!   −(R_a·Q)×n on a and (R_b·Q + U·d_b)×n on b (`water_forces`): the pressure turned with the
 //!   face, for the cost of one contact and exactly the integral the limit-equilibrium check
 //!   uses. The springs' Mohr–Coulomb limit is unchanged: it uses the spring's (effective)
 //!   force.
