@@ -416,3 +416,22 @@ fn partly_overlapping_blocks_are_rejected_with_the_pair_named() {
         t0.elapsed()
     );
 }
+
+#[test]
+fn loads_must_be_an_object_not_an_array_of_its_fields() {
+    // serde's derived structs also take an array of their fields in order; the contract's
+    // `loads` (and its parts) are objects or null.
+    for loads in [
+        json!([null, null]),
+        json!({"water": [9810.0, 1.0]}),
+        json!({"seismic": [0.1]}),
+    ] {
+        let mut v = base();
+        v["loads"] = loads.clone();
+        let e = parse_scene(&v.to_string()).expect_err("an array is rejected");
+        assert!(e.path.starts_with("loads"), "{loads}: {e}");
+    }
+    let mut v = base();
+    v["loads"] = json!(null);
+    parse_scene(&v.to_string()).unwrap();
+}

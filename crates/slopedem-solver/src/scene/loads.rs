@@ -1,7 +1,34 @@
 //! The static loads of a scene (contract 1.1 §2, `loads`): water pressure in the joints, a
 //! pseudo-static seismic coefficient, applied forces and rock bolts.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// Deserialises an optional struct from a JSON object or null only: serde's derived structs
+/// also accept an array of their fields in order (`"loads": [null, null]`), which the
+/// contract does not allow.
+pub(super) fn object_only<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    struct ObjectOrNull<T>(std::marker::PhantomData<T>);
+    impl<'de, T: Deserialize<'de>> serde::de::Visitor<'de> for ObjectOrNull<T> {
+        type Value = Option<T>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object or null")
+        }
+        fn visit_unit<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_none<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Self::Value, A::Error> {
+            T::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(Some)
+        }
+    }
+    d.deserialize_any(ObjectOrNull(std::marker::PhantomData))
+}
 
 /// `loads`: everything besides gravity that acts on the blocks. Every part is optional; a
 /// scene without `loads` runs exactly as a version-1 scene.
@@ -9,10 +36,18 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct LoadsSpec {
     /// Pore pressure in the joints from a phreatic surface.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "object_only"
+    )]
     pub water: Option<WaterSpec>,
     /// Pseudo-static seismic coefficient.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "object_only"
+    )]
     pub seismic: Option<SeismicSpec>,
     /// Constant point loads on free blocks.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -21,7 +56,11 @@ pub struct LoadsSpec {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub bolts: Vec<BoltSpec>,
     /// An earthquake: the acceleration record of the rigid base (contract 1.1 §3).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "object_only"
+    )]
     pub base_motion: Option<BaseMotionSpec>,
 }
 

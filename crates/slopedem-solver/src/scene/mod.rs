@@ -48,7 +48,11 @@ pub struct Scene {
     pub control: Control,
     /// Static loads besides gravity: water, seismic coefficient, forces, bolts (contract
     /// 1.1 §2).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "loads::object_only"
+    )]
     pub loads: Option<LoadsSpec>,
 }
 
