@@ -133,6 +133,40 @@ impl Phreatic {
     }
 }
 
+/// The water of a scene's joints: its phreatic surface and which joints are drained
+/// (`joints.*.drained`; free faces are never contacts, so never wet). Set-up, the slope form
+/// and the limit equilibrium all integrate a contact face's water through it.
+#[derive(Debug, Clone)]
+pub struct JointWater {
+    phreatic: Phreatic,
+    /// Per joint, in name order.
+    drained: Vec<bool>,
+}
+
+impl JointWater {
+    /// The water of `scene`, or `None` without `loads.water`.
+    pub fn of(scene: &Scene) -> Option<JointWater> {
+        Some(JointWater {
+            phreatic: Phreatic::of(scene)?,
+            drained: scene.joints.values().map(|j| j.drained).collect(),
+        })
+    }
+
+    /// [`Phreatic::resultant`] of a face of joint `joint` (index in name order), or zero for
+    /// a drained joint.
+    pub fn resultant(&self, joint: u32, polygon: &[Vec3], origin: Vec3) -> (f64, [f64; 3]) {
+        if self.drained[joint as usize] {
+            return (0.0, [0.0; 3]);
+        }
+        self.phreatic.resultant(polygon, origin)
+    }
+
+    /// The water force ∫u dA on a face of joint `joint`, N (zero for a drained joint).
+    pub fn force_on(&self, joint: u32, polygon: &[Vec3]) -> f64 {
+        self.resultant(joint, polygon, Vec3::zeros()).0
+    }
+}
+
 /// The constant body acceleration of `loads.seismic`, m/s²: |g|·(k_h·d + k_v·u), d the
 /// horizontal unit vector at `direction_deg` (clockwise from +y; the slope form's default is
 /// out of the slope, from the higher ground toward the lower along the profile's x), u = −ĝ.

@@ -343,8 +343,8 @@ struct LpBuilder {
     strength: bool,
     /// Contact damping ratio ζc.
     zc: f64,
-    /// The phreatic surface and which joints are drained, when the scene has water.
-    phreatic: Option<(crate::loads::Phreatic, Vec<bool>)>,
+    /// The joints' water, when the scene has water.
+    phreatic: Option<crate::loads::JointWater>,
     /// (contact, U = ∫u dA, Q = ∫u·(p − x_a) dA) of every wet contact, in contact order.
     water: Vec<(u32, f64, [f64; 3])>,
 }
@@ -378,8 +378,7 @@ impl LpBuilder {
             any_strength: false,
             strength,
             zc,
-            phreatic: crate::loads::Phreatic::of(scene)
-                .map(|p| (p, scene.joints.values().map(|j| j.drained).collect())),
+            phreatic: crate::loads::JointWater::of(scene),
             water: Vec::new(),
         }
     }
@@ -417,13 +416,10 @@ impl LpBuilder {
             self.joint_contacts[j as usize] += 1;
             self.any_strength |= law.cohesion > 0.0 || law.tensile_strength > 0.0;
             let (ma, mb) = (model_index[f.a], model_index[f.b]);
-            if let Some((ph, drained)) = &self.phreatic {
-                if !drained[j as usize] {
-                    let origin = Vec3::from(blocks.pos[ma]);
-                    let (u, q) = ph.resultant(&f.polygon, origin);
-                    if u > 0.0 {
-                        self.water.push((self.contacts.a.len() as u32, u, q));
-                    }
+            if let Some(w) = &self.phreatic {
+                let (u, q) = w.resultant(j, &f.polygon, Vec3::from(blocks.pos[ma]));
+                if u > 0.0 {
+                    self.water.push((self.contacts.a.len() as u32, u, q));
                 }
             }
             self.push_contact(&f, j, &law, (ma, mb), scene.contacts.tolerance, blocks);

@@ -148,8 +148,7 @@ struct Generated {
 pub fn generate(scene: &Scene) -> Result<Assembly, SceneError> {
     let g = cut_blocks(scene)?;
     let slope = scene.slope.as_ref().expect("checked by cut_blocks");
-    let water = crate::loads::Phreatic::of(scene);
-    let drained: Vec<bool> = scene.joints.values().map(|j| j.drained).collect();
+    let water = crate::loads::JointWater::of(scene);
     let faces = g
         .contacts
         .iter()
@@ -159,10 +158,9 @@ pub fn generate(scene: &Scene) -> Result<Assembly, SceneError> {
             b: c.b,
             normal: c.normal,
             area: c.area,
-            water: match &water {
-                Some(w) if !drained[joint as usize] => w.force_on(&c.polygon),
-                _ => 0.0,
-            },
+            water: water
+                .as_ref()
+                .map_or(0.0, |w| w.force_on(joint, &c.polygon)),
             joint,
             source: FaceSource::of(joints::governing_tag(
                 g.tags[c.a][c.face_a],

@@ -9,7 +9,7 @@ use super::report::{AppliedLoads, BodyReport, Direction, MinFactor, Summary, Sur
 use super::{dip_of, governing_mode, trend_plunge, MAX_LISTED};
 use crate::assembly::Assembly;
 use crate::geometry::Vec3;
-use crate::loads::{bolt_blocks, seismic_acceleration, Phreatic};
+use crate::loads::{bolt_blocks, seismic_acceleration, JointWater};
 use crate::scene::Scene;
 use crate::slope::FaceSource;
 use std::collections::BTreeMap;
@@ -66,8 +66,7 @@ fn le_faces(scene: &Scene, g: &Assembly) -> Vec<LeFace> {
             })
             .collect();
     }
-    let ph = Phreatic::of(scene);
-    let drained: Vec<bool> = scene.joints.values().map(|j| j.drained).collect();
+    let water = JointWater::of(scene);
     g.contacts
         .iter()
         .zip(&g.joints)
@@ -78,10 +77,7 @@ fn le_faces(scene: &Scene, g: &Assembly) -> Vec<LeFace> {
             area: c.area,
             joint: j as usize,
             source: FaceSource::Contact,
-            water: match &ph {
-                Some(w) if !drained[j as usize] => w.force_on(&c.polygon),
-                _ => 0.0,
-            },
+            water: water.as_ref().map_or(0.0, |w| w.force_on(j, &c.polygon)),
         })
         .collect()
 }

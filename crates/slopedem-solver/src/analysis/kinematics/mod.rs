@@ -100,7 +100,7 @@ pub fn kinematics(scene: &Scene) -> Option<KinematicsReport> {
 pub fn report(scene: &Scene, assembly: &Assembly) -> Option<KinematicsReport> {
     let m = match &assembly.slope {
         Some(_) => markland(scene)?,
-        None => Markland::none(),
+        None => Markland::default(),
     };
     Some(with_limit_equilibrium(
         m,
@@ -108,7 +108,9 @@ pub fn report(scene: &Scene, assembly: &Assembly) -> Option<KinematicsReport> {
     ))
 }
 
-/// Markland's tests: the report without its limit equilibrium.
+/// Markland's tests: the report without its limit equilibrium (empty, the default, for a
+/// scene of explicit blocks: no slope faces or joint sets to test).
+#[derive(Default)]
 struct Markland {
     faces: Vec<FaceReport>,
     planes: Vec<PlaneReport>,
@@ -116,24 +118,6 @@ struct Markland {
     wedge: Vec<WedgeEntry>,
     toppling: Vec<TopplingEntry>,
     possible: Possible,
-}
-
-impl Markland {
-    /// No Markland tests: a scene of explicit blocks has no slope faces or joint sets to test.
-    fn none() -> Markland {
-        Markland {
-            faces: Vec::new(),
-            planes: Vec::new(),
-            planar: Vec::new(),
-            wedge: Vec::new(),
-            toppling: Vec::new(),
-            possible: Possible {
-                planar: Vec::new(),
-                toppling: Vec::new(),
-                wedge: Vec::new(),
-            },
-        }
-    }
 }
 
 /// The whole report: Markland's tests and the limit equilibrium's `blocks` and `summary`, or
@@ -216,14 +200,7 @@ fn markland(scene: &Scene) -> Option<Markland> {
             })
             .collect(),
         planes: planes.iter().map(PlaneInfo::report).collect(),
-        planar: Vec::new(),
-        wedge: Vec::new(),
-        toppling: Vec::new(),
-        possible: Possible {
-            planar: Vec::new(),
-            toppling: Vec::new(),
-            wedge: Vec::new(),
-        },
+        ..Default::default()
     };
     for face in &face_orientations(&faces) {
         let (fdip, fdd) = (face.dip_deg, face.dip_direction_deg);

@@ -148,7 +148,7 @@ pub struct WedgeEntry {
 }
 
 /// Sources for which some face's test is possible.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Possible {
     /// Planar sliding.
     pub planar: Vec<String>,
