@@ -1396,6 +1396,7 @@ components:
             vertical: { type: number, description: "k_v, upward (default 0)." }
         forces:
           type: array
+          maxItems: 100000
           items:
             type: object
             additionalProperties: false
@@ -1426,6 +1427,7 @@ components:
                 z: { type: array, maxItems: 1000000, items: { type: number } }
         bolts:
           type: array
+          maxItems: 2000
           items:
             type: object
             additionalProperties: false

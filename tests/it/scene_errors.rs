@@ -361,6 +361,18 @@ fn bad_loads_are_named_by_their_path() {
     let mut v = base();
     v["loads"] = json!({"seismic": {"horizontal": 0.1}});
     assert_eq!(rejected(&v).0, "loads.seismic.direction_deg");
+    // More bolts than the documented bound.
+    let mut v = with_bolt([0.0, 0.0, 0.5], [0.0, 0.0, -0.5]);
+    let bolt = v["loads"]["bolts"][0].clone();
+    let many: Vec<Value> = (0..=slopedem_solver::scene::MAX_BOLTS)
+        .map(|k| {
+            let mut b = bolt.clone();
+            b["id"] = json!(format!("B{k}"));
+            b
+        })
+        .collect();
+    v["loads"]["bolts"] = json!(many);
+    assert_eq!(rejected(&v).0, "loads.bolts");
     // The same bolt, well placed, is accepted.
     parse_scene(&with_bolt([0.0, 0.0, 0.5], [0.0, 0.0, -0.5]).to_string()).unwrap();
 }

@@ -107,6 +107,11 @@ pub struct BaseAcceleration {
     pub z: Vec<f64>,
 }
 
+/// Most bolts a scene may have: each end is located among all blocks at submit.
+pub const MAX_BOLTS: usize = 2_000;
+/// Most applied forces a scene may have.
+pub const MAX_FORCES: usize = 100_000;
+
 /// Most samples a base-motion component may have (10⁶: 2.8 hours at 100 Hz).
 pub const MAX_RECORD_SAMPLES: usize = 1_000_000;
 
@@ -212,6 +217,24 @@ fn invalid(path: impl Into<String>, msg: impl Into<String>) -> SceneError {
 /// forces and the blocks holding each bolt end are checked here too; the slope form's
 /// generated blocks are checked at set-up.
 pub(super) fn validate(scene: &Scene, loads: &LoadsSpec) -> R {
+    if loads.bolts.len() > MAX_BOLTS {
+        return Err(invalid(
+            "loads.bolts",
+            format!(
+                "{} bolts, more than the {MAX_BOLTS} a scene may have",
+                loads.bolts.len()
+            ),
+        ));
+    }
+    if loads.forces.len() > MAX_FORCES {
+        return Err(invalid(
+            "loads.forces",
+            format!(
+                "{} forces, more than the {MAX_FORCES} a scene may have",
+                loads.forces.len()
+            ),
+        ));
+    }
     if let Some(w) = &loads.water {
         validate_water(scene, w)?;
     }

@@ -13,7 +13,7 @@ pub use crate::contact::LpRule;
 pub use error::{SceneError, SceneErrorKind};
 pub use loads::{
     BaseAcceleration, BaseMotionSpec, BoltSpec, ForceSpec, LoadsSpec, SeismicSpec, WaterSpec,
-    MAX_RECORD_SAMPLES,
+    MAX_BOLTS, MAX_FORCES, MAX_RECORD_SAMPLES,
 };
 pub use validate::{block_polyhedron, MAX_LP_REFINE};
 
