@@ -244,6 +244,7 @@ pub async fn bench_energy_store_on(
                 bracket: None,
             },
             geometry: None,
+            ..ProgressBatch::default()
         };
         store.record_progress(&job.lease, &batch).await?;
         step = end;

@@ -228,6 +228,7 @@ fn run(args: RunArgs) -> ExitCode {
         threads: args.threads,
         max_wall_seconds: None,
         stream_energy: false,
+        max_history_records: None,
         interrupt: Default::default(),
     };
     let mut geometry = GeometryWriter {

@@ -67,6 +67,12 @@ pub struct ServeArgs {
     /// failed.
     #[arg(long, default_value_t = 2_000_000, value_parser = clap::value_parser!(u64).range(1..))]
     pub max_job_records: u64,
+    /// Block-history records of one job (`control.history`: blocks × steps / every, over every
+    /// run of a search; about 150 bytes each on disk): a scene that could store more is
+    /// rejected at submit when its `control.dt` is given (422, `control.history`), else ends
+    /// failed right after set-up, before its first step, with the same message.
+    #[arg(long, default_value_t = 20_000_000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_job_history_records: u64,
     /// Vertices of all blocks of a scene (8 per box), checked before any polyhedron is built.
     #[arg(long, default_value_t = 16_000_000, value_parser = clap::value_parser!(u64).range(4..))]
     pub max_vertices: u64,
@@ -180,6 +186,7 @@ impl From<ServeArgs> for ServiceConfig {
             limits: slopedem_solver::budget::Limits {
                 max_job_memory_bytes: a.max_job_memory_mb.saturating_mul(1 << 20),
                 max_job_records: a.max_job_records,
+                max_job_history_records: a.max_job_history_records,
                 max_vertices: a.max_vertices,
                 max_block_vertices: a.max_block_vertices,
             },
@@ -303,6 +310,7 @@ pub async fn start(config: ServiceConfig) -> anyhow::Result<RunningService> {
             flush_interval: config.flush_interval,
             poll_interval: config.poll_interval,
             max_job_records: config.limits.max_job_records,
+            max_job_history_records: config.limits.max_job_history_records,
         },
         queue,
         stopping.clone(),

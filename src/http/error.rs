@@ -127,6 +127,14 @@ pub enum ApiError {
         /// Its status.
         status: &'static str,
     },
+    /// A history (or frame) asked for that the job's `control.history` does not store.
+    #[error("job {id}: {what}")]
+    HistoryNotStored {
+        /// Job id.
+        id: String,
+        /// What is missing, and what the scene would need to ask for.
+        what: String,
+    },
     /// A bearer token is required and was missing or wrong.
     #[error("missing or wrong bearer token: send Authorization: Bearer <token>")]
     Unauthorized,
@@ -194,6 +202,7 @@ impl ApiError {
             | ApiError::IdempotencyConflict { .. }
             | ApiError::NotReady { .. }
             | ApiError::GeometryNotReady { .. }
+            | ApiError::HistoryNotStored { .. }
             | ApiError::StepNotReached { .. } => StatusCode::CONFLICT,
             ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
             ApiError::UnsupportedMediaType { .. } => StatusCode::UNSUPPORTED_MEDIA_TYPE,
@@ -221,6 +230,7 @@ impl ApiError {
             ApiError::NotReady { .. } => "result_not_ready",
             ApiError::GeometryNotReady { .. } => "geometry_not_ready",
             ApiError::StepNotReached { .. } => "step_not_reached",
+            ApiError::HistoryNotStored { .. } => "history_not_stored",
             ApiError::Unauthorized => "unauthorized",
             ApiError::UnsupportedMediaType { .. } => "unsupported_media_type",
             ApiError::BodyTimeout { .. } => "body_timeout",
@@ -248,6 +258,7 @@ impl ApiError {
             ApiError::InvalidHeader { name, .. } => Some(name),
             ApiError::IdempotencyConflict { .. } => Some("Idempotency-Key"),
             ApiError::StepNotReached { .. } => Some("step"),
+            ApiError::HistoryNotStored { .. } => Some("control.history"),
             ApiError::RouteNotFound { .. }
             | ApiError::MethodNotAllowed { .. }
             | ApiError::Unauthorized

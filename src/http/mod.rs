@@ -7,6 +7,7 @@
 //! openapi.yaml).
 
 pub mod error;
+mod history;
 mod jobs;
 mod meta;
 pub mod params;
@@ -117,7 +118,7 @@ impl Routes {
 }
 
 fn build() -> (Router<AppState>, Router<AppState>, Vec<RouteSpec>) {
-    let v1 = results::routes(series::routes(jobs::routes(Routes::new(true))));
+    let v1 = history::routes(results::routes(series::routes(jobs::routes(Routes::new(true)))));
     let open = web::routes(meta::routes(Routes::new(false)));
     let mut table = v1.table;
     table.extend(open.table);

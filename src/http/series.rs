@@ -25,7 +25,7 @@ pub const ENERGY_CSV_DEFAULT_LIMIT: u32 = 100_000;
 /// Largest page.
 pub const ENERGY_MAX_LIMIT: u32 = 100_000;
 /// Largest trial index accepted.
-const MAX_TRIAL: u32 = 1_000_000;
+pub(super) const MAX_TRIAL: u32 = 1_000_000;
 /// The CSV header row.
 pub const ENERGY_CSV_HEADER: &str = "step,time,kinetic,kinetic_nonsliding,sliding_blocks";
 /// Response header carrying `next_from_step` for CSV pages.
@@ -35,7 +35,7 @@ const PARTIAL: HeaderName = HeaderName::from_static("x-partial");
 /// Response header carrying `attempt` for CSV pages.
 const ATTEMPT: HeaderName = HeaderName::from_static("x-attempt");
 
-async fn load_job(state: &AppState, id: uuid::Uuid) -> Result<JobRecord, ApiError> {
+pub(super) async fn load_job(state: &AppState, id: uuid::Uuid) -> Result<JobRecord, ApiError> {
     state
         .store
         .job(id)
@@ -51,26 +51,7 @@ async fn energy(
     params: QueryParams,
 ) -> Result<Response, ApiError> {
     params.allow_only(&["from_step", "to_step", "limit", "trial", "format"])?;
-    let csv = match params.choice("format", &["json", "csv"])? {
-        Some(f) => f == "csv",
-        None => headers
-            .get(header::ACCEPT)
-            .and_then(|v| v.to_str().ok())
-            .is_some_and(|accept| accept.split(',').any(|m| m.trim().starts_with("text/csv"))),
-    };
-    let max = i64::MAX as u64;
-    let from_step = params.u64_in("from_step", 0, max)?.unwrap_or(0);
-    // A to_step before from_step is an empty range: an empty page with nothing to follow.
-    let to_step = params.u64_in("to_step", 0, max)?;
-    let default_limit = if csv {
-        ENERGY_CSV_DEFAULT_LIMIT
-    } else {
-        ENERGY_DEFAULT_LIMIT
-    };
-    let limit = params
-        .u32_in("limit", 1, ENERGY_MAX_LIMIT)?
-        .unwrap_or(default_limit);
-    let trial = params.u32_in("trial", 0, MAX_TRIAL)?.unwrap_or(0);
+    let page = PageParams::of(&params, &headers)?;
 
     // Read the status first: if the job was finished then, every record is already stored.
     let job = load_job(&state, id).await?;
@@ -79,53 +60,27 @@ async fn energy(
         .energy(
             id,
             EnergyQuery {
-                trial,
-                from_step,
-                to_step,
-                limit: limit + 1,
+                trial: page.trial,
+                from_step: page.from_step,
+                to_step: page.to_step,
+                limit: page.limit + 1,
             },
         )
         .await?;
-    let next_from_step = if records.len() > limit as usize {
-        let next = records[limit as usize].step;
-        records.truncate(limit as usize);
-        Some(next)
-    } else if job.status.is_terminal() {
-        None
-    } else {
-        // More may come: continue after the last record returned.
-        let next = records.last().map_or(from_step, |r| r.step + 1);
-        to_step.is_none_or(|to| next <= to).then_some(next)
-    };
-
-    // Retention: a failed or cancelled job keeps the history its last attempt stored, marked
-    // partial; a requeued attempt's history is removed before the job runs again.
-    let partial = matches!(job.status, JobStatus::Failed | JobStatus::Cancelled);
-    if csv {
+    let next_from_step = page.next_from_step(&mut records, |r| r.step, &job);
+    let partial = is_partial(&job);
+    if page.csv {
         let mut body = String::with_capacity(64 * (records.len() + 1));
         body.push_str(ENERGY_CSV_HEADER);
         body.push('\n');
         for r in &records {
             push_csv_row(&mut body, r);
         }
-        let mut response =
-            ([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], body).into_response();
-        if let Some(next) = next_from_step {
-            if let Ok(v) = HeaderValue::from_str(&next.to_string()) {
-                response.headers_mut().insert(NEXT_FROM_STEP, v);
-            }
-        }
-        let h = response.headers_mut();
-        h.insert(
-            PARTIAL,
-            HeaderValue::from_static(if partial { "true" } else { "false" }),
-        );
-        h.insert(ATTEMPT, HeaderValue::from(job.attempts));
-        Ok(response)
+        Ok(csv_page(body, next_from_step, partial, job.attempts))
     } else {
         Ok(Json(EnergyPage {
             job: id.to_string(),
-            trial,
+            trial: page.trial,
             records,
             next_from_step,
             partial,
@@ -133,6 +88,94 @@ async fn energy(
         })
         .into_response())
     }
+}
+
+/// The paging parameters every series route takes: `from_step`, `to_step`, `limit`,
+/// `trial`, and JSON or CSV (`format`, else the `Accept` header).
+pub(super) struct PageParams {
+    /// CSV rather than JSON.
+    pub csv: bool,
+    /// First step (inclusive).
+    pub from_step: u64,
+    /// Last step (inclusive); a to_step before from_step is an empty range.
+    pub to_step: Option<u64>,
+    /// Records per page.
+    pub limit: u32,
+    /// Strength-reduction trial.
+    pub trial: u32,
+}
+
+impl PageParams {
+    /// Reads and checks the parameters (each error names its parameter).
+    pub fn of(params: &QueryParams, headers: &HeaderMap) -> Result<PageParams, ApiError> {
+        let csv = match params.choice("format", &["json", "csv"])? {
+            Some(f) => f == "csv",
+            None => headers
+                .get(header::ACCEPT)
+                .and_then(|v| v.to_str().ok())
+                .is_some_and(|accept| accept.split(',').any(|m| m.trim().starts_with("text/csv"))),
+        };
+        let max = i64::MAX as u64;
+        let default_limit = if csv {
+            ENERGY_CSV_DEFAULT_LIMIT
+        } else {
+            ENERGY_DEFAULT_LIMIT
+        };
+        Ok(PageParams {
+            csv,
+            from_step: params.u64_in("from_step", 0, max)?.unwrap_or(0),
+            to_step: params.u64_in("to_step", 0, max)?,
+            limit: params
+                .u32_in("limit", 1, ENERGY_MAX_LIMIT)?
+                .unwrap_or(default_limit),
+            trial: params.u32_in("trial", 0, MAX_TRIAL)?.unwrap_or(0),
+        })
+    }
+
+    /// Cuts `records` (read with `limit + 1`) to the page and says where the next one starts:
+    /// the next stored record's step; while the job runs, the step after the last returned
+    /// (more may come); null when the job has ended and nothing is left.
+    pub fn next_from_step<R>(
+        &self,
+        records: &mut Vec<R>,
+        step: impl Fn(&R) -> u64,
+        job: &JobRecord,
+    ) -> Option<u64> {
+        let limit = self.limit as usize;
+        if records.len() > limit {
+            let next = step(&records[limit]);
+            records.truncate(limit);
+            Some(next)
+        } else if job.status.is_terminal() {
+            None
+        } else {
+            let next = records.last().map_or(self.from_step, |r| step(r) + 1);
+            self.to_step.is_none_or(|to| next <= to).then_some(next)
+        }
+    }
+}
+
+/// Retention: a failed or cancelled job keeps the history its last attempt stored, marked
+/// partial; a requeued attempt's history is removed before the job runs again.
+pub(super) fn is_partial(job: &JobRecord) -> bool {
+    matches!(job.status, JobStatus::Failed | JobStatus::Cancelled)
+}
+
+/// A CSV page, with `next_from_step`, `partial` and `attempt` as response headers.
+pub(super) fn csv_page(body: String, next: Option<u64>, partial: bool, attempt: u32) -> Response {
+    let mut response = ([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], body).into_response();
+    let h = response.headers_mut();
+    if let Some(next) = next {
+        if let Ok(v) = HeaderValue::from_str(&next.to_string()) {
+            h.insert(NEXT_FROM_STEP, v);
+        }
+    }
+    h.insert(
+        PARTIAL,
+        HeaderValue::from_static(if partial { "true" } else { "false" }),
+    );
+    h.insert(ATTEMPT, HeaderValue::from(attempt));
+    response
 }
 
 /// One CSV line. Floats use Rust's shortest round-trip form (exponent only for very large or

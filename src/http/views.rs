@@ -2,7 +2,7 @@
 
 use crate::store::{BlockFlag, JobProgress, JobRecord};
 use serde::Serialize;
-use slopedem_solver::result::{BlockResult, EnergyRecord};
+use slopedem_solver::result::{BlockResult, EnergyRecord, HistoryRecord};
 
 /// A job as the API shows it (`Job` in openapi.yaml).
 #[derive(Debug, Serialize)]
@@ -82,6 +82,55 @@ pub struct EnergyPage {
     pub partial: bool,
     /// The attempt whose history this is (1 for the first claim; 0 while never claimed).
     pub attempt: u32,
+}
+
+/// A page of one block's history (`HistoryPage`, contract 1.1 §4).
+#[derive(Debug, Serialize)]
+pub struct HistoryPage {
+    /// Job id.
+    pub job: String,
+    /// Strength-reduction trial.
+    pub trial: u32,
+    /// Block id.
+    pub block: String,
+    /// Records in step order.
+    pub records: Vec<HistoryRecord>,
+    /// Where to continue, as in [`EnergyPage`].
+    pub next_from_step: Option<u64>,
+    /// True when the job ended failed or cancelled (the attempt's partial history).
+    pub partial: bool,
+    /// The attempt whose history this is.
+    pub attempt: u32,
+}
+
+/// Every block's pose at one history step (`FramePage`, contract 1.1 §4).
+#[derive(Debug, Serialize)]
+pub struct FramePage {
+    /// Job id.
+    pub job: String,
+    /// Strength-reduction trial.
+    pub trial: u32,
+    /// The history step served: the last one at or before the step asked for.
+    pub step: u64,
+    /// Its time, s.
+    pub time: f64,
+    /// True when the job ended failed or cancelled.
+    pub partial: bool,
+    /// Every block, in scene order.
+    pub blocks: Vec<FrameBlock>,
+}
+
+/// One block's pose in a [`FramePage`].
+#[derive(Debug, Serialize)]
+pub struct FrameBlock {
+    /// Index in the result's block list.
+    pub index: u32,
+    /// Block id.
+    pub id: String,
+    /// Centroid displacement from the start, m.
+    pub displacement: [f64; 3],
+    /// Rotation vector from the start orientation, rad.
+    pub rotation: [f64; 3],
 }
 
 /// Final block results (`BlockList`).

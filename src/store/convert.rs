@@ -31,6 +31,8 @@ pub(super) fn summary_json(doc: &ResultDoc) -> Result<String, StoreError> {
         loads,
         bolts,
         base_motion,
+        // Streamed to the history table as the job ran (the worker's result has none).
+        histories: _,
     } = doc;
     let lean = ResultDoc {
         label: label.clone(),
@@ -51,6 +53,7 @@ pub(super) fn summary_json(doc: &ResultDoc) -> Result<String, StoreError> {
         loads: loads.clone(),
         bolts: bolts.clone(),
         base_motion: base_motion.clone(),
+        histories: Default::default(),
     };
     let mut v = serde_json::to_value(&lean).map_err(|e| StoreError::Corrupt(e.to_string()))?;
     if let Some(o) = v.as_object_mut() {
@@ -58,6 +61,35 @@ pub(super) fn summary_json(doc: &ResultDoc) -> Result<String, StoreError> {
         o.remove("blocks");
     }
     serde_json::to_string(&v).map_err(|e| StoreError::Corrupt(e.to_string()))
+}
+
+/// A history record's twelve state values (dx … wz) as the 96 little-endian bytes the
+/// stores keep in one column: exact for every double, -0.0 and all.
+pub(super) fn history_state_bytes(r: &slopedem_solver::result::HistoryRecord) -> Vec<u8> {
+    r.values().iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// The record of a stored history row.
+pub(super) fn history_record(
+    step: i64,
+    time: f64,
+    state: &[u8],
+) -> Result<slopedem_solver::result::HistoryRecord, StoreError> {
+    if state.len() != 96 {
+        return Err(StoreError::Corrupt(format!(
+            "history state of {} bytes (96 expected)",
+            state.len()
+        )));
+    }
+    let mut v = [0.0; 12];
+    for (k, c) in state.chunks_exact(8).enumerate() {
+        v[k] = f64::from_le_bytes(c.try_into().expect("8-byte chunk"));
+    }
+    Ok(slopedem_solver::result::HistoryRecord::from_values(
+        to_u64(step, "history.step")?,
+        time,
+        v,
+    ))
 }
 
 /// A stored job id.
@@ -120,6 +152,7 @@ mod tests {
                 threads: Some(1),
                 max_wall_seconds: None,
                 stream_energy: false,
+                max_history_records: None,
                 interrupt: Default::default(),
             },
             &mut slopedem_solver::analysis::NoObserver,

@@ -15,7 +15,7 @@ mod convert;
 pub mod postgres;
 pub mod sqlite;
 
-use slopedem_solver::result::{BlockResult, EnergyRecord, ResultDoc};
+use slopedem_solver::result::{BlockResult, EnergyRecord, HistoryRecord, ResultDoc};
 use std::future::Future;
 use std::pin::Pin;
 use uuid::Uuid;
@@ -264,6 +264,56 @@ pub struct ProgressBatch {
     /// The geometry document (JSON text), in the first batch after set-up assembled the
     /// blocks.
     pub geometry: Option<std::sync::Arc<str>>,
+    /// Block-history records since the last flush (contract 1.1 §4).
+    pub history: Vec<HistoryRow>,
+    /// What the job's history covers, in the batch with its first history records.
+    pub history_coverage: Option<HistoryCoverage>,
+}
+
+/// One block's state at one history step, as the worker stores it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HistoryRow {
+    /// Strength-reduction trial.
+    pub trial: u32,
+    /// Index of the block in the result's block list.
+    pub block_index: u32,
+    /// The record.
+    pub record: HistoryRecord,
+}
+
+/// The blocks a job's history covers (`control.history.blocks`, resolved).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct HistoryCoverage {
+    /// `blocks` was `"all"`: every block, so `/frames` can serve a whole pose set.
+    pub all: bool,
+    /// (index in the result's block list, id) of every recorded block.
+    pub blocks: Vec<(u32, String)>,
+}
+
+/// A range of one block's history to read.
+#[derive(Debug, Clone, Copy)]
+pub struct HistoryQuery {
+    /// Strength-reduction trial.
+    pub trial: u32,
+    /// Index of the block in the result's block list.
+    pub block_index: u32,
+    /// First step (inclusive).
+    pub from_step: u64,
+    /// Last step (inclusive).
+    pub to_step: Option<u64>,
+    /// At most this many records.
+    pub limit: u32,
+}
+
+/// Every recorded block's state at one history step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// The history step.
+    pub step: u64,
+    /// Its time, s.
+    pub time: f64,
+    /// (index in the result's block list, record), in block order.
+    pub blocks: Vec<(u32, HistoryRecord)>,
 }
 
 /// Whether a worker still holds its job after a flush.
@@ -441,6 +491,16 @@ pub trait JobStore: Send + Sync + 'static {
 
     /// The geometry document of a job (JSON text), once its worker has stored it.
     fn geometry(&self, id: Uuid) -> StoreFuture<'_, Option<String>>;
+
+    /// What a job's history covers, once its worker has stored the first history records.
+    fn history_coverage(&self, id: Uuid) -> StoreFuture<'_, Option<HistoryCoverage>>;
+
+    /// A page of one block's history, in step order.
+    fn history(&self, id: Uuid, query: HistoryQuery) -> StoreFuture<'_, Vec<HistoryRecord>>;
+
+    /// Every recorded block at the last history step ≤ `step` of `trial` (None: no history
+    /// step so far).
+    fn frame(&self, id: Uuid, trial: u32, step: u64) -> StoreFuture<'_, Option<Frame>>;
 
     /// Closes the store (waits for open connections to be returned).
     fn close(&self) -> StoreFuture<'_, ()>;

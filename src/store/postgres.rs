@@ -20,14 +20,16 @@
 //! Times are the database's (`now()`), so hosts' clocks do not matter.
 
 use super::convert::{
-    initial_columns, optional_triple, parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
+    history_record, history_state_bytes, initial_columns, optional_triple, parse_id,
+    parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
-    BlockFlag, CancelOutcome, ClaimedJob, EnergyQuery, Finish, JobCursor, JobFilter, JobPage,
-    JobProgress, JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch,
-    Recovery, Requeued, SlideTransition, StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
+    BlockFlag, CancelOutcome, ClaimedJob, EnergyQuery, Finish, Frame, HistoryCoverage,
+    HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress, JobRecord, JobStatus,
+    JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued, SlideTransition,
+    StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
 };
-use slopedem_solver::result::{BlockResult, EnergyRecord};
+use slopedem_solver::result::{BlockResult, EnergyRecord, HistoryRecord};
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions, PgRow};
 use sqlx::{PgPool, Row};
 use std::collections::BTreeMap;
@@ -443,6 +445,10 @@ impl PgStore {
         };
         insert_energy(&mut tx, lease.key, &batch.energy).await?;
         insert_slide_flags(&mut tx, lease.key, &batch.slide_flags).await?;
+        if let Some(c) = &batch.history_coverage {
+            insert_coverage(&mut tx, lease.key, c).await?;
+        }
+        insert_history(&mut tx, lease.key, &batch.history).await?;
         if let Some(doc) = &batch.geometry {
             sqlx::query(
                 "INSERT INTO geometry (job, document) VALUES ($1, $2) \
@@ -623,6 +629,87 @@ impl PgStore {
                 })
             })
             .collect()
+    }
+
+    async fn do_coverage(&self, id: Uuid) -> Result<Option<HistoryCoverage>, StoreError> {
+        let Some(key) = self.job_key(id).await? else {
+            return Ok(None);
+        };
+        let all: Option<bool> =
+            sqlx::query_scalar("SELECT all_blocks FROM history_coverage WHERE job = $1")
+                .bind(key)
+                .fetch_optional(&self.pool)
+                .await?;
+        let Some(all) = all else { return Ok(None) };
+        let rows: Vec<(i64, String)> = sqlx::query_as(
+            "SELECT block_index, block_id FROM history_blocks WHERE job = $1 ORDER BY block_index",
+        )
+        .bind(key)
+        .fetch_all(&self.pool)
+        .await?;
+        let blocks = rows
+            .into_iter()
+            .map(|(i, id)| Ok((to_u32(i, "block_index")?, id)))
+            .collect::<Result<_, StoreError>>()?;
+        Ok(Some(HistoryCoverage { all, blocks }))
+    }
+
+    async fn do_history(&self, id: Uuid, q: HistoryQuery) -> Result<Vec<HistoryRecord>, StoreError> {
+        let to_step = match q.to_step {
+            Some(s) => to_i64(s, "to_step")?,
+            None => i64::MAX,
+        };
+        let rows: Vec<(i64, f64, Vec<u8>)> = sqlx::query_as(
+            "SELECT step, time, state FROM histories \
+             WHERE job = (SELECT seq FROM jobs WHERE id = $1::uuid) AND trial = $2 AND block_index = $3 \
+             AND step >= $4 AND step <= $5 ORDER BY step LIMIT $6",
+        )
+        .bind(id.to_string())
+        .bind(i64::from(q.trial))
+        .bind(i64::from(q.block_index))
+        .bind(to_i64(q.from_step, "from_step")?)
+        .bind(to_step)
+        .bind(i64::from(q.limit))
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|(step, time, state)| history_record(*step, *time, state))
+            .collect()
+    }
+
+    async fn do_frame(&self, id: Uuid, trial: u32, step: u64) -> Result<Option<Frame>, StoreError> {
+        let Some(key) = self.job_key(id).await? else {
+            return Ok(None);
+        };
+        let at: Option<i64> = sqlx::query_scalar(
+            "SELECT MAX(step) FROM histories WHERE job = $1 AND trial = $2 AND step <= $3",
+        )
+        .bind(key)
+        .bind(i64::from(trial))
+        .bind(to_i64(step, "step")?)
+        .fetch_one(&self.pool)
+        .await?;
+        let Some(at) = at else { return Ok(None) };
+        let rows: Vec<(i64, f64, Vec<u8>)> = sqlx::query_as(
+            "SELECT block_index, time, state FROM histories \
+             WHERE job = $1 AND trial = $2 AND step = $3 ORDER BY block_index",
+        )
+        .bind(key)
+        .bind(i64::from(trial))
+        .bind(at)
+        .fetch_all(&self.pool)
+        .await?;
+        let mut time = 0.0;
+        let mut blocks = Vec::with_capacity(rows.len());
+        for (index, t, state) in &rows {
+            time = *t;
+            blocks.push((to_u32(*index, "block_index")?, history_record(at, *t, state)?));
+        }
+        Ok(Some(Frame {
+            step: to_u64(at, "step")?,
+            time,
+            blocks,
+        }))
     }
 
     async fn do_blocks(&self, id: Uuid) -> Result<Vec<BlockResult>, StoreError> {
@@ -868,6 +955,18 @@ impl JobStore for PgStore {
         })
     }
 
+    fn history_coverage(&self, id: Uuid) -> StoreFuture<'_, Option<HistoryCoverage>> {
+        Box::pin(self.do_coverage(id))
+    }
+
+    fn history(&self, id: Uuid, query: HistoryQuery) -> StoreFuture<'_, Vec<HistoryRecord>> {
+        Box::pin(self.do_history(id, query))
+    }
+
+    fn frame(&self, id: Uuid, trial: u32, step: u64) -> StoreFuture<'_, Option<Frame>> {
+        Box::pin(self.do_frame(id, trial, step))
+    }
+
     fn close(&self) -> StoreFuture<'_, ()> {
         Box::pin(async move {
             self.pool.close().await;
@@ -885,6 +984,9 @@ async fn clear_history(tx: &mut Tx, keys: &[i64]) -> Result<(), StoreError> {
         "DELETE FROM blocks WHERE job = ANY($1)",
         "DELETE FROM results WHERE job = ANY($1)",
         "DELETE FROM geometry WHERE job = ANY($1)",
+        "DELETE FROM histories WHERE job = ANY($1)",
+        "DELETE FROM history_blocks WHERE job = ANY($1)",
+        "DELETE FROM history_coverage WHERE job = ANY($1)",
         "UPDATE jobs SET progress_trial = 0, progress_step = 0, progress_time = 0.0, progress_kinetic = 0.0, \
          progress_bracket_lo = NULL, progress_bracket_hi = NULL WHERE seq = ANY($1)",
     ] {
@@ -934,6 +1036,67 @@ async fn insert_energy(
     .bind(kinetic)
     .bind(nonsliding)
     .bind(sliding)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
+
+/// What the job's history covers (once, with its first history records).
+async fn insert_coverage(tx: &mut Tx, key: i64, c: &HistoryCoverage) -> Result<(), StoreError> {
+    sqlx::query(
+        "INSERT INTO history_coverage (job, all_blocks) VALUES ($1, $2) \
+         ON CONFLICT (job) DO UPDATE SET all_blocks = excluded.all_blocks",
+    )
+    .bind(key)
+    .bind(c.all)
+    .execute(&mut **tx)
+    .await?;
+    let index: Vec<i64> = c.blocks.iter().map(|(i, _)| i64::from(*i)).collect();
+    let id: Vec<&str> = c.blocks.iter().map(|(_, id)| id.as_str()).collect();
+    sqlx::query(
+        "INSERT INTO history_blocks (job, block_index, block_id) \
+         SELECT $1, * FROM UNNEST($2::int8[], $3::text[]) \
+         ON CONFLICT (job, block_id) DO UPDATE SET block_index = excluded.block_index",
+    )
+    .bind(key)
+    .bind(index)
+    .bind(id)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
+
+/// One batch of history records, as one UNNEST insert.
+async fn insert_history(tx: &mut Tx, key: i64, rows: &[HistoryRow]) -> Result<(), StoreError> {
+    if rows.is_empty() {
+        return Ok(());
+    }
+    let n = rows.len();
+    let (mut trial, mut index, mut step) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
+    let (mut time, mut state) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for r in rows {
+        trial.push(i64::from(r.trial));
+        index.push(i64::from(r.block_index));
+        step.push(to_i64(r.record.step, "histories.step")?);
+        time.push(r.record.time);
+        state.push(history_state_bytes(&r.record));
+    }
+    sqlx::query(
+        "INSERT INTO histories (job, trial, block_index, step, time, state) \
+         SELECT $1, * FROM UNNEST($2::int8[], $3::int8[], $4::int8[], $5::float8[], $6::bytea[]) \
+         ON CONFLICT (job, trial, block_index, step) DO UPDATE SET time = excluded.time, \
+         state = excluded.state",
+    )
+    .bind(key)
+    .bind(trial)
+    .bind(index)
+    .bind(step)
+    .bind(time)
+    .bind(state)
     .execute(&mut **tx)
     .await?;
     Ok(())

@@ -9,14 +9,16 @@
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
 use super::convert::{
-    initial_columns, optional_triple, parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
+    history_record, history_state_bytes, initial_columns, optional_triple, parse_id,
+    parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
-    BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, JobCursor, JobFilter,
-    JobPage, JobProgress, JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch,
-    Recovery, Requeued, SlideTransition, StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
+    BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, Frame,
+    HistoryCoverage, HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress,
+    JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued,
+    SlideTransition, StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
 };
-use slopedem_solver::result::{BlockResult, EnergyRecord};
+use slopedem_solver::result::{BlockResult, EnergyRecord, HistoryRecord};
 use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow, SqliteSynchronous,
 };
@@ -285,6 +287,10 @@ impl SqliteStore {
         };
         insert_energy(&mut tx, lease.key, &batch.energy).await?;
         insert_slide_flags(&mut tx, lease.key, &batch.slide_flags).await?;
+        if let Some(c) = &batch.history_coverage {
+            insert_coverage(&mut tx, lease.key, c).await?;
+        }
+        insert_history(&mut tx, lease.key, &batch.history).await?;
         if let Some(doc) = &batch.geometry {
             sqlx::query(
                 "INSERT INTO geometry (job, document) VALUES (?1, ?2) \
@@ -617,6 +623,87 @@ impl SqliteStore {
         self.text(sql, id).await
     }
 
+    async fn do_coverage(&self, id: Uuid) -> Result<Option<HistoryCoverage>, StoreError> {
+        let Some(key) = self.job_key(id).await? else {
+            return Ok(None);
+        };
+        let all: Option<bool> =
+            sqlx::query_scalar("SELECT all_blocks FROM history_coverage WHERE job = ?1")
+                .bind(key)
+                .fetch_optional(&self.pool)
+                .await?;
+        let Some(all) = all else { return Ok(None) };
+        let rows: Vec<(i64, String)> = sqlx::query_as(
+            "SELECT block_index, block_id FROM history_blocks WHERE job = ?1 ORDER BY block_index",
+        )
+        .bind(key)
+        .fetch_all(&self.pool)
+        .await?;
+        let blocks = rows
+            .into_iter()
+            .map(|(i, id)| Ok((to_u32(i, "block_index")?, id)))
+            .collect::<Result<_, StoreError>>()?;
+        Ok(Some(HistoryCoverage { all, blocks }))
+    }
+
+    async fn do_history(&self, id: Uuid, q: HistoryQuery) -> Result<Vec<HistoryRecord>, StoreError> {
+        let to_step = match q.to_step {
+            Some(s) => to_i64(s, "to_step")?,
+            None => i64::MAX,
+        };
+        let rows: Vec<(i64, f64, Vec<u8>)> = sqlx::query_as(
+            "SELECT step, time, state FROM histories \
+             WHERE job = (SELECT seq FROM jobs WHERE id = ?1) AND trial = ?2 AND block_index = ?3 \
+             AND step >= ?4 AND step <= ?5 ORDER BY step LIMIT ?6",
+        )
+        .bind(id.to_string())
+        .bind(i64::from(q.trial))
+        .bind(i64::from(q.block_index))
+        .bind(to_i64(q.from_step, "from_step")?)
+        .bind(to_step)
+        .bind(i64::from(q.limit))
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|(step, time, state)| history_record(*step, *time, state))
+            .collect()
+    }
+
+    async fn do_frame(&self, id: Uuid, trial: u32, step: u64) -> Result<Option<Frame>, StoreError> {
+        let Some(key) = self.job_key(id).await? else {
+            return Ok(None);
+        };
+        let at: Option<i64> = sqlx::query_scalar(
+            "SELECT MAX(step) FROM histories WHERE job = ?1 AND trial = ?2 AND step <= ?3",
+        )
+        .bind(key)
+        .bind(i64::from(trial))
+        .bind(to_i64(step, "step")?)
+        .fetch_one(&self.pool)
+        .await?;
+        let Some(at) = at else { return Ok(None) };
+        let rows: Vec<(i64, f64, Vec<u8>)> = sqlx::query_as(
+            "SELECT block_index, time, state FROM histories INDEXED BY histories_by_step \
+             WHERE job = ?1 AND trial = ?2 AND step = ?3 ORDER BY block_index",
+        )
+        .bind(key)
+        .bind(i64::from(trial))
+        .bind(at)
+        .fetch_all(&self.pool)
+        .await?;
+        let mut time = 0.0;
+        let mut blocks = Vec::with_capacity(rows.len());
+        for (index, t, state) in &rows {
+            time = *t;
+            blocks.push((to_u32(*index, "block_index")?, history_record(at, *t, state)?));
+        }
+        Ok(Some(Frame {
+            step: to_u64(at, "step")?,
+            time,
+            blocks,
+        }))
+    }
+
     /// One text column of the row `sql` selects for job `id`.
     async fn text(&self, sql: &'static str, id: Uuid) -> Result<Option<String>, StoreError> {
         Ok(sqlx::query_scalar(sql)
@@ -729,6 +816,18 @@ impl JobStore for SqliteStore {
         Box::pin(self.do_geometry(id))
     }
 
+    fn history_coverage(&self, id: Uuid) -> StoreFuture<'_, Option<HistoryCoverage>> {
+        Box::pin(self.do_coverage(id))
+    }
+
+    fn history(&self, id: Uuid, query: HistoryQuery) -> StoreFuture<'_, Vec<HistoryRecord>> {
+        Box::pin(self.do_history(id, query))
+    }
+
+    fn frame(&self, id: Uuid, trial: u32, step: u64) -> StoreFuture<'_, Option<Frame>> {
+        Box::pin(self.do_frame(id, trial, step))
+    }
+
     fn close(&self) -> StoreFuture<'_, ()> {
         Box::pin(async move {
             self.pool.close().await;
@@ -747,6 +846,9 @@ async fn clear_history(tx: &mut Tx, key: i64) -> Result<(), StoreError> {
         "DELETE FROM blocks WHERE job = ?1",
         "DELETE FROM results WHERE job = ?1",
         "DELETE FROM geometry WHERE job = ?1",
+        "DELETE FROM histories WHERE job = ?1",
+        "DELETE FROM history_blocks WHERE job = ?1",
+        "DELETE FROM history_coverage WHERE job = ?1",
     ] {
         sqlx::query(sql).bind(key).execute(&mut **tx).await?;
     }
@@ -868,6 +970,67 @@ async fn insert_slide_flags(
                 .bind(to_i64(f.step, "slide_flags.step")?)
                 .bind(f.block_id.as_str())
                 .bind(f.sliding);
+        }
+        q.execute(&mut **tx).await?;
+    }
+    Ok(())
+}
+
+/// What the job's history covers (once, with its first history records).
+async fn insert_coverage(tx: &mut Tx, key: i64, c: &HistoryCoverage) -> Result<(), StoreError> {
+    sqlx::query(
+        "INSERT INTO history_coverage (job, all_blocks) VALUES (?1, ?2) \
+         ON CONFLICT (job) DO UPDATE SET all_blocks = excluded.all_blocks",
+    )
+    .bind(key)
+    .bind(c.all)
+    .execute(&mut **tx)
+    .await?;
+    static SQL: OnceLock<Vec<String>> = OnceLock::new();
+    let mut rest = &c.blocks[..];
+    for size in chunk_sizes(c.blocks.len()) {
+        let (chunk, tail) = rest.split_at(size);
+        rest = tail;
+        let sql = multi_insert_sql(
+            &SQL,
+            "history_blocks (job, block_id, block_index)",
+            3,
+            "ON CONFLICT (job, block_id) DO UPDATE SET block_index = excluded.block_index",
+            size,
+        );
+        let mut q = sqlx::query(AssertSqlSafe(sql));
+        for (index, id) in chunk {
+            q = q.bind(key).bind(id.as_str()).bind(i64::from(*index));
+        }
+        q.execute(&mut **tx).await?;
+    }
+    Ok(())
+}
+
+/// One batch of history records.
+async fn insert_history(tx: &mut Tx, key: i64, rows: &[HistoryRow]) -> Result<(), StoreError> {
+    static SQL: OnceLock<Vec<String>> = OnceLock::new();
+    let mut rest = rows;
+    for size in chunk_sizes(rows.len()) {
+        let (chunk, tail) = rest.split_at(size);
+        rest = tail;
+        let sql = multi_insert_sql(
+            &SQL,
+            "histories (job, trial, block_index, step, time, state)",
+            6,
+            "ON CONFLICT (job, trial, block_index, step) DO UPDATE SET time = excluded.time, \
+             state = excluded.state",
+            size,
+        );
+        let mut q = sqlx::query(AssertSqlSafe(sql));
+        for r in chunk {
+            q = q
+                .bind(key)
+                .bind(i64::from(r.trial))
+                .bind(i64::from(r.block_index))
+                .bind(to_i64(r.record.step, "histories.step")?)
+                .bind(r.record.time)
+                .bind(history_state_bytes(&r.record));
         }
         q.execute(&mut **tx).await?;
     }

@@ -41,6 +41,9 @@ pub struct WorkerConfig {
     /// Energy records one run (or one trial) may store (`--max-job-records`); a job that
     /// reaches it ends failed.
     pub max_job_records: u64,
+    /// Block-history records a job may store (`--max-job-history-records`); a job whose
+    /// `control.history` could store more ends failed before its first step, naming it.
+    pub max_job_history_records: u64,
 }
 
 /// Everything the worker tasks share.
@@ -187,11 +190,16 @@ async fn run_job(shared: &Shared, job: ClaimedJob) {
             observer.set_deadline(Instant::now() + d);
         }
         observer.set_record_budget(config.max_job_records);
+        observer.set_history_all(matches!(
+            &scene.control.history,
+            Some(h) if h.blocks == slopedem_solver::scene::HistoryBlocks::All
+        ));
         let options = RunOptions {
             threads: Some(config.threads),
             max_wall_seconds: limit.map(|l| l.0),
             // Records go to the store as they come; the result keeps none (issue 19, item 1).
             stream_energy: true,
+            max_history_records: Some(config.max_job_history_records),
             interrupt,
         };
         let result = slopedem_solver::analysis::run(scene, &options, &mut observer);
@@ -409,6 +417,7 @@ async fn finish_done(store: &DynStore, lease: &crate::store::Lease, doc: ResultD
                 bracket: None,
             },
             geometry: None,
+            ..ProgressBatch::default()
         };
         if let Err(e) = store.record_progress(lease, &batch).await {
             requeue(
@@ -492,6 +501,7 @@ mod tests {
             flush_interval: Duration::from_millis(200),
             poll_interval: Duration::from_millis(200),
             max_job_records: u64::MAX,
+            max_job_history_records: u64::MAX,
         };
         assert_eq!(
             wall_limit(&config, &scene),

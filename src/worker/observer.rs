@@ -2,8 +2,8 @@
 //! transitions, hands them to the job's writer task a few times a second, and stops the
 //! solver cooperatively when asked (cancel, shutdown, wall time, lost lease).
 
-use crate::store::{JobProgress, ProgressBatch, SlideTransition};
-use slopedem_solver::analysis::{Control, Observer, Progress};
+use crate::store::{HistoryCoverage, HistoryRow, JobProgress, ProgressBatch, SlideTransition};
+use slopedem_solver::analysis::{Control, HistoryFrame, Observer, Progress};
 use slopedem_solver::geometry::GeometryDoc;
 use slopedem_solver::result::EnergyRecord;
 use std::collections::BTreeMap;
@@ -87,6 +87,10 @@ pub struct JobObserver {
     last_flush: Instant,
     batch: ProgressBatch,
     seen: Seen,
+    /// Whether the scene's history covers `"all"` blocks (stored with its coverage).
+    history_all: bool,
+    /// Whether the history's coverage has been handed to the writer.
+    coverage_sent: bool,
 }
 
 impl JobObserver {
@@ -108,7 +112,15 @@ impl JobObserver {
             last_flush: Instant::now(),
             batch: ProgressBatch::default(),
             seen: Seen::default(),
+            history_all: false,
+            coverage_sent: false,
         }
+    }
+
+    /// Marks the job's history as covering every block (`control.history.blocks: "all"`),
+    /// which `/frames` needs.
+    pub fn set_history_all(&mut self, all: bool) {
+        self.history_all = all;
     }
 
     /// Stops the solver (with [`StopCause::WallTime`]) once `deadline` passes.
@@ -146,7 +158,7 @@ impl JobObserver {
     }
 
     fn buffered(&self) -> usize {
-        self.batch.energy.len() + self.batch.slide_flags.len()
+        self.batch.energy.len() + self.batch.slide_flags.len() + self.batch.history.len()
     }
 }
 
@@ -181,6 +193,29 @@ impl Observer for JobObserver {
             block_id: id.to_string(),
             sliding,
         });
+    }
+
+    /// Each record becomes a row of the batch; the first frame also carries the coverage.
+    fn on_history(&mut self, frame: &HistoryFrame<'_>) {
+        if !self.coverage_sent {
+            self.coverage_sent = true;
+            self.batch.history_coverage = Some(HistoryCoverage {
+                all: self.history_all,
+                blocks: frame
+                    .blocks
+                    .iter()
+                    .zip(frame.ids)
+                    .map(|(&b, id)| (u32::try_from(b).unwrap_or(u32::MAX), id.clone()))
+                    .collect(),
+            });
+        }
+        self.batch
+            .history
+            .extend(frame.blocks.iter().zip(frame.records).map(|(&b, r)| HistoryRow {
+                trial: frame.trial,
+                block_index: u32::try_from(b).unwrap_or(u32::MAX),
+                record: *r,
+            }));
     }
 
     fn wants_geometry(&self) -> bool {

@@ -17,6 +17,7 @@ pub fn run_value(v: &Value, threads: Option<usize>) -> ResultDoc {
             threads,
             max_wall_seconds: None,
             stream_energy: false,
+            max_history_records: None,
             interrupt: Default::default(),
         },
         &mut NoObserver,

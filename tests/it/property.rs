@@ -144,7 +144,7 @@ proptest! {
                 return Ok(());
             }
         };
-        let options = RunOptions { threads: Some(1), max_wall_seconds: None, stream_energy: false, interrupt: Default::default() };
+        let options = RunOptions { threads: Some(1), max_wall_seconds: None, stream_energy: false, max_history_records: None, interrupt: Default::default() };
         match run(parsed, &options, &mut NoObserver) {
             Ok(doc) => {
                 prop_assert!(doc.steps <= 400 * 4, "{} steps", doc.steps);

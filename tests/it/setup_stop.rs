@@ -31,6 +31,7 @@ fn options(interrupt: Interrupt, max_wall_seconds: Option<f64>) -> RunOptions {
         threads: Some(2),
         max_wall_seconds,
         stream_energy: true,
+        max_history_records: None,
         interrupt,
     }
 }

@@ -87,6 +87,7 @@ pub fn grid_scene(nx: usize, ny: usize, nz: usize, steps: u64) -> Scene {
             fos: None,
             max_wall_seconds: None,
             initial: None,
+            history: None,
         },
         loads: None,
     }

@@ -39,6 +39,7 @@ pub fn run_scene(
         threads,
         max_wall_seconds: Some(300.0),
         stream_energy: false,
+        max_history_records: None,
         interrupt: Default::default(),
     };
     analysis::run(scene, &options, observer)

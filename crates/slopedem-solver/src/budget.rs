@@ -74,6 +74,9 @@ pub struct Limits {
     /// Energy records of one run or one factor-of-safety trial (`--max-job-records`, default
     /// 2,000,000: the default `max_steps` with the default `record_every` needs 1,000,002).
     pub max_job_records: u64,
+    /// Block-history records of one job, every run of a search together
+    /// (`--max-job-history-records`, default 20,000,000: about 3 GB on disk).
+    pub max_job_history_records: u64,
     /// Vertices of one polyhedron block (`--max-block-vertices`, default 1024); its faces may
     /// number at most twice that and list at most six times that many vertex indices in all
     /// (a closed polyhedron lists each edge twice, and has at most 3V - 6 edges).
@@ -88,6 +91,7 @@ impl Default for Limits {
         Limits {
             max_job_memory_bytes: 8192 << 20,
             max_job_records: 2_000_000,
+            max_job_history_records: 20_000_000,
             max_block_vertices: 1024,
             max_vertices: 16_000_000,
         }
@@ -111,6 +115,9 @@ pub struct Estimate {
     pub runs: u64,
     /// Whether `records_per_run` used `control.dt` (else `max_steps` alone bounds it).
     pub dt_known: bool,
+    /// Block-history records of one run (`control.history`; 0 without one): the recorded
+    /// blocks (all of them for `"free"`) × (ceil(steps / every) + 2).
+    pub history_per_run: u64,
     /// Memory of the job, bytes.
     pub memory_bytes: u64,
     /// The memory of the lumped points alone, bytes.
@@ -125,6 +132,11 @@ impl Estimate {
     /// Energy records stored for the whole job (every trial of a search).
     pub fn stored_records(&self) -> u64 {
         self.records_per_run.saturating_mul(self.runs)
+    }
+
+    /// Block-history records stored for the whole job (every trial of a search).
+    pub fn stored_history(&self) -> u64 {
+        self.history_per_run.saturating_mul(self.runs)
     }
 }
 
@@ -191,6 +203,14 @@ pub fn estimate(scene: &Scene) -> Estimate {
         _ => c.max_steps,
     };
     let records_per_run = steps.div_ceil(record_every).saturating_add(2);
+    let history_per_run = c.history.as_ref().map_or(0, |h| {
+        let listed = match &h.blocks {
+            crate::scene::HistoryBlocks::List(ids) => ids.len() as u64,
+            _ => blocks,
+        };
+        let every = h.interval(c.record_every).max(1);
+        listed.saturating_mul(steps.div_ceil(every).saturating_add(2))
+    });
     let runs = match c.analysis {
         Analysis::Dynamic => 1,
         Analysis::Fos => u64::from(c.fos.unwrap_or_default().max_trials).saturating_add(1),
@@ -220,6 +240,7 @@ pub fn estimate(scene: &Scene) -> Estimate {
         records_per_run,
         runs,
         dt_known: c.dt.is_some(),
+        history_per_run,
         memory_bytes,
         lp_bytes,
         record_bytes,
@@ -354,6 +375,20 @@ impl Limits {
                     "a run would store up to {} energy records ({bound} / record_every {}, plus the first and last step); \
                      at most {} are accepted (--max-job-records): raise control.record_every or lower control.max_steps",
                     e.records_per_run, scene.control.record_every, self.max_job_records
+                ),
+            ));
+        }
+        // With the automatic time step the step count is known only after set-up, where the
+        // run checks the same limit (RunOptions::max_history_records) before its first step.
+        if e.dt_known && e.stored_history() > self.max_job_history_records {
+            out.push((
+                "control.history".to_string(),
+                format!(
+                    "would store up to {} block-history records (blocks × (min(control.max_steps, control.duration / control.dt) / every + 2){}); \
+                     at most {} are accepted (--max-job-history-records): record fewer blocks or raise control.history.every",
+                    e.stored_history(),
+                    if e.runs > 1 { format!(" × {} runs of the search", e.runs) } else { String::new() },
+                    self.max_job_history_records
                 ),
             ));
         }

@@ -50,6 +50,51 @@ pub struct EnergyRecord {
     pub sliding_blocks: u32,
 }
 
+/// One block's state at one step (contract 1.1 §4, `control.history`), measured like
+/// [`BlockResult`]: from the start state (the equilibrium start, when the run has one), the
+/// velocities at the step itself.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HistoryRecord {
+    /// Step index.
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Displacement of the centroid, m.
+    pub displacement: [f64; 3],
+    /// Rotation vector (axis × angle, rad) from the start orientation.
+    pub rotation: [f64; 3],
+    /// Velocity of the centroid, m/s.
+    pub velocity: [f64; 3],
+    /// Angular velocity, rad/s, world frame.
+    pub angular_velocity: [f64; 3],
+}
+
+impl HistoryRecord {
+    /// The twelve state values in the order of the CSV columns dx … wz.
+    pub fn values(&self) -> [f64; 12] {
+        let mut v = [0.0; 12];
+        for k in 0..3 {
+            v[k] = self.displacement[k];
+            v[3 + k] = self.rotation[k];
+            v[6 + k] = self.velocity[k];
+            v[9 + k] = self.angular_velocity[k];
+        }
+        v
+    }
+
+    /// The record with `values` in the order of [`HistoryRecord::values`].
+    pub fn from_values(step: u64, time: f64, v: [f64; 12]) -> Self {
+        HistoryRecord {
+            step,
+            time,
+            displacement: [v[0], v[1], v[2]],
+            rotation: [v[3], v[4], v[5]],
+            velocity: [v[6], v[7], v[8]],
+            angular_velocity: [v[9], v[10], v[11]],
+        }
+    }
+}
+
 /// Final state of one block.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BlockResult {
@@ -339,6 +384,11 @@ pub struct ResultDoc {
     /// The base-motion record's duration and peaks (contract 1.1 §3), when the scene has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base_motion: Option<BaseMotionReport>,
+    /// Block histories by block id (contract 1.1 §4; `control.history`), of the run the
+    /// result shows. Empty when the scene asks for none, and in the service, which stores
+    /// them as they come and serves them from `/history` and `/frames`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub histories: BTreeMap<String, Vec<HistoryRecord>>,
 }
 
 /// `base_motion` in the result: the record's duration and the peaks of the base's motion.

@@ -550,6 +550,7 @@ pub fn in_process(scene: &str) -> slopedem_solver::result::ResultDoc {
             threads: Some(1),
             max_wall_seconds: None,
             stream_energy: false,
+            max_history_records: None,
             interrupt: Default::default(),
         },
         &mut slopedem_solver::analysis::NoObserver,

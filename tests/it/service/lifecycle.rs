@@ -240,6 +240,7 @@ async fn a_factor_of_safety_job_stores_every_trial_and_the_report(db: TestDb) {
             threads: Some(1),
             max_wall_seconds: None,
             stream_energy: false,
+            max_history_records: None,
             interrupt: Default::default(),
         },
         &mut collect,

@@ -49,6 +49,7 @@ fn batch(steps: std::ops::Range<u64>) -> ProgressBatch {
             ..JobProgress::default()
         },
         geometry: None,
+        ..ProgressBatch::default()
     }
 }
 

@@ -138,6 +138,7 @@ async fn after_kill_9_the_next_server_finishes_the_job_with_clean_history(db: Te
             threads: Some(1),
             max_wall_seconds: None,
             stream_energy: false,
+            max_history_records: None,
             interrupt: Default::default(),
         },
         &mut NoObserver,

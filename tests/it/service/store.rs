@@ -44,6 +44,7 @@ fn batch(steps: std::ops::Range<u64>) -> ProgressBatch {
             bracket: None,
         },
         geometry: None,
+        ..ProgressBatch::default()
     }
 }
 

@@ -6,6 +6,7 @@
 //! [`Simulation`] for a step at a time, looks at record and check steps, and leaves the order
 //! of the passes to it.
 
+use super::history::{HistoryPlan, HistoryRecorder};
 use super::kinematics::KinematicsReport;
 use super::stop::{RunEnd, SceneStop, StopRule};
 use super::{Control, Observer, Progress, RunError, RunOptions};
@@ -13,7 +14,8 @@ use crate::dynamics::equilibrium::{EquilibriumOptions, StrengthRule};
 use crate::dynamics::start_from_equilibrium;
 use crate::dynamics::{frequency_bound, v3, Built, DivergenceGuard, Simulation, TimeStepBound};
 use crate::result::{
-    BlockResult, Diagnostics, EnergyRecord, JointReport, Outcome, ResultDoc, Settings,
+    BlockResult, Diagnostics, EnergyRecord, HistoryRecord, JointReport, Outcome, ResultDoc,
+    Settings,
 };
 use crate::scene::{Analysis, Initial, Scene};
 use std::collections::BTreeMap;
@@ -37,6 +39,8 @@ pub struct Run {
     pub end: RunEnd,
     /// Peak kinetic energy, J.
     pub peak_kinetic: f64,
+    /// Block histories by id (`control.history`; empty when streaming or none asked for).
+    pub histories: BTreeMap<String, Vec<HistoryRecord>>,
 }
 
 /// A scene set up for its step loop: the model, its time step and what was found on the way.
@@ -84,6 +88,14 @@ pub fn prepare_observed(
     let assembly = crate::assembly::assemble(&mut scene);
     check(0)?;
     let assembly = assembly?;
+    if let Some(crate::scene::HistorySpec {
+        blocks: crate::scene::HistoryBlocks::List(ids),
+        ..
+    }) = &scene.control.history
+    {
+        // Generated slope blocks have ids only now; explicit ones were checked at validation.
+        crate::scene::check_history_ids(ids, &assembly.ids)?;
+    }
     if observer.wants_geometry() {
         observer.on_geometry(&crate::geometry::GeometryDoc::of(&assembly));
     }
@@ -189,6 +201,7 @@ pub(super) fn run_dynamic(
 ) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
     let p = prepare_observed(scene, observer)?;
+    check_history_budget(&p, options)?;
     let mut rule = SceneStop::new(p.scene.control.stop);
     let sim = Simulation::new(p.built, p.dt);
     let run = drive(&p.scene, sim, &mut rule, 0, options, observer, t0)?;
@@ -204,6 +217,19 @@ pub(super) fn run_dynamic(
     );
     doc.kinematics = p.kinematics;
     Ok(doc)
+}
+
+/// Refuses a prepared scene whose `control.history` could store more records than
+/// [`RunOptions::max_history_records`] (now that the time step, and so the step count, is
+/// known).
+pub(super) fn check_history_budget(p: &Prepared, options: &RunOptions) -> Result<(), RunError> {
+    match HistoryPlan::of(&p.scene, &p.built)? {
+        Some(plan) => {
+            let n_steps = Budget::new(&p.scene, p.dt, options).n_steps;
+            super::history::check_budget(&p.scene, &plan, n_steps, options.max_history_records)
+        }
+        None => Ok(()),
+    }
 }
 
 /// Which steps a run looks at, and when it must end (contract "Control").
@@ -271,12 +297,15 @@ struct Recorder {
     first_sliding: Vec<Option<u64>>,
     peak: f64,
     last_kinetic: f64,
+    /// The block histories, when the scene asks for them.
+    history: Option<HistoryRecorder>,
 }
 
 impl Recorder {
-    fn new(sim: &Simulation, trial: u32, keep: bool) -> Self {
+    fn new(sim: &Simulation, trial: u32, keep: bool, history: Option<HistoryPlan>) -> Self {
         let built = sim.built();
         Recorder {
+            history: history.map(|plan| HistoryRecorder::new(plan, keep)),
             trial,
             keep,
             energy: Vec::new(),
@@ -329,6 +358,18 @@ impl Recorder {
         rec
     }
 
+    /// Whether step `n` is a history step.
+    fn history_due(&self, n: u64) -> bool {
+        self.history.as_ref().is_some_and(|h| h.due(n))
+    }
+
+    /// Records the block histories at the simulation's step, when the scene asks for them.
+    fn history(&mut self, sim: &Simulation, observer: &mut dyn Observer) {
+        if let Some(h) = &mut self.history {
+            h.record(sim, self.trial, observer);
+        }
+    }
+
     /// Hands a record to the observer, and keeps it unless streaming.
     fn push(&mut self, rec: EnergyRecord, observer: &mut dyn Observer) {
         observer.on_energy(self.trial, &rec);
@@ -362,6 +403,7 @@ impl Recorder {
             first_sliding: self.first_sliding,
             end,
             peak_kinetic: self.peak,
+            histories: self.history.map(HistoryRecorder::into_histories).unwrap_or_default(),
         }
     }
 }
@@ -381,12 +423,14 @@ pub fn drive(
 ) -> Result<Run, RunError> {
     let budget = Budget::new(scene, sim.dt(), options);
     let mut guard = DivergenceGuard::new(&sim);
-    let mut rec = Recorder::new(&sim, trial, !options.stream_energy);
+    let plan = HistoryPlan::of(scene, sim.built())?;
+    let mut rec = Recorder::new(&sim, trial, !options.stream_energy, plan);
     loop {
         let n = sim.step();
         let last = n == budget.n_steps;
         let record = last || n.is_multiple_of(budget.record_every);
-        let look = record || n.is_multiple_of(budget.check_every);
+        let history = rec.history_due(n);
+        let look = record || history || n.is_multiple_of(budget.check_every);
         let flow = sim.advance(look, |s| {
             let totals = s.totals();
             let ek = totals.kinetic;
@@ -408,6 +452,10 @@ pub fn drive(
             }
             if end.is_none() && last {
                 end = Some(rule.out_of_steps(s, budget.reason(scene, s, rule.can_stop())));
+            }
+            if history || end.is_some() {
+                // Every history step, and the step the run ends on (whatever ends it).
+                rec.history(s, observer);
             }
             end.map_or(ControlFlow::Continue(()), ControlFlow::Break)
         });
@@ -473,14 +521,11 @@ fn block_results(run: &Run, warnings: &mut Vec<String>) -> Vec<BlockResult> {
             continue;
         }
         let mut bad = false;
-        let disp = finite_or_zero(v3::sub(b.pos[mi], b.pos0[mi]), &mut bad);
-        let rotation = match &built.start {
-            Some(start) => start.rotation_from_start(mi, b.quat[mi]),
-            None => v3::q_to_rotation_vector(v3::qmul(b.quat[mi], v3::q_conj(b.quat0[mi]))),
-        };
-        let rotation = finite_or_zero(rotation, &mut bad);
-        let velocity = finite_or_zero(b.vel[mi], &mut bad);
-        let angular_velocity = finite_or_zero(b.omega[mi], &mut bad);
+        let p = super::history::pose(built, s, super::history::Velocities::Synchronised);
+        let disp = finite_or_zero(p.displacement, &mut bad);
+        let rotation = finite_or_zero(p.rotation, &mut bad);
+        let velocity = finite_or_zero(p.velocity, &mut bad);
+        let angular_velocity = finite_or_zero(p.angular_velocity, &mut bad);
         if bad {
             warnings.push(format!(
                 "block \"{id}\": its state became non-finite; its displacement, rotation and velocities are reported as zeros"
@@ -585,6 +630,7 @@ pub fn result_document(
         critical_dt: bound.critical_dt,
         wall_seconds,
         energy: run.energy,
+        histories: run.histories,
         blocks,
         joints,
         diagnostics,

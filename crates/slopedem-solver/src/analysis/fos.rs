@@ -19,9 +19,9 @@
 
 use super::dynamic::{drive, prepare_observed, result_document, Prepared, Run};
 use super::stop::{displacement, RestScale, TrialStop};
-use super::{Control, Observer, Progress, RunError, RunOptions};
+use super::{Control, HistoryFrame, Observer, Progress, RunError, RunOptions};
 use crate::dynamics::{Built, Simulation, StrengthLoss};
-use crate::result::{EnergyRecord, FosReport, FosTrial, Outcome, ResultDoc};
+use crate::result::{EnergyRecord, FosReport, FosTrial, HistoryRecord, Outcome, ResultDoc};
 use crate::scene::{FosSpec, Scene, StopMode};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -39,6 +39,10 @@ pub const FOS_DEFAULT_MASS_DAMPING: f64 = 0.5;
 struct Recorded {
     energy: Vec<(u32, EnergyRecord)>,
     flags: Vec<(u32, u64, usize, String, bool)>,
+    /// The trial's recorded blocks (scene indices and ids: the same at every history step).
+    history_blocks: (Vec<usize>, Vec<String>),
+    /// Each history step's records.
+    history: Vec<(u32, Vec<HistoryRecord>)>,
 }
 
 impl Observer for Recorded {
@@ -49,6 +53,12 @@ impl Observer for Recorded {
         self.flags
             .push((trial, step, block, id.to_string(), sliding));
     }
+    fn on_history(&mut self, frame: &HistoryFrame<'_>) {
+        if self.history.is_empty() {
+            self.history_blocks = (frame.blocks.to_vec(), frame.ids.to_vec());
+        }
+        self.history.push((frame.trial, frame.records.to_vec()));
+    }
 }
 
 impl Recorded {
@@ -58,6 +68,15 @@ impl Recorded {
         }
         for (t, s, b, id, f) in &self.flags {
             to.on_slide_flag(*t, *s, *b, id, *f);
+        }
+        let (blocks, ids) = &self.history_blocks;
+        for (trial, records) in &self.history {
+            to.on_history(&HistoryFrame {
+                trial: *trial,
+                blocks,
+                ids,
+                records,
+            });
         }
     }
 }
@@ -84,6 +103,9 @@ impl Observer for Forward<'_, '_, '_> {
     }
     fn on_slide_flag(&mut self, trial: u32, step: u64, block: usize, id: &str, sliding: bool) {
         self.with(|o| o.on_slide_flag(trial, step, block, id, sliding));
+    }
+    fn on_history(&mut self, frame: &HistoryFrame<'_>) {
+        self.with(|o| o.on_history(frame));
     }
     fn on_step(&mut self, progress: &Progress) -> Control {
         if progress.step.is_multiple_of(FORWARD_EVERY) {
@@ -112,6 +134,8 @@ pub(super) fn run_fos(
     let t0 = Instant::now();
     let spec = scene.control.fos.unwrap_or_default();
     let (scene, mut warnings) = search_scene(scene);
+    let prepared = prepare_observed(scene, observer)?;
+    super::dynamic::check_history_budget(&prepared, options)?;
     let Prepared {
         scene,
         mut built,
@@ -120,7 +144,7 @@ pub(super) fn run_fos(
         warnings: setup_warnings,
         setup_seconds,
         kinematics,
-    } = prepare_observed(scene, observer)?;
+    } = prepared;
     built.plan.strength_loss = StrengthLoss::Never;
     warnings.extend(setup_warnings);
     if let Some(st) = &built.start {

@@ -9,10 +9,12 @@
 
 pub mod dynamic;
 pub mod fos;
+pub mod history;
 pub mod kinematics;
 pub mod stop;
 
 use crate::geometry::GeometryDoc;
+pub use history::HistoryFrame;
 use crate::result::{EnergyRecord, ResultDoc};
 use crate::scene::Analysis;
 use crate::scene::{Scene, SceneError};
@@ -62,6 +64,9 @@ pub trait Observer: Send {
     /// Every block's polyhedron at set-up (contract 1.1 §5), once per run, after the blocks
     /// are assembled and before the model is built.
     fn on_geometry(&mut self, _geometry: &GeometryDoc) {}
+    /// The recorded blocks' states at one history step (contract 1.1 §4, `control.history`),
+    /// in step order within a trial.
+    fn on_history(&mut self, _frame: &HistoryFrame<'_>) {}
 }
 
 /// An observer that ignores everything.
@@ -75,10 +80,14 @@ pub struct RunOptions {
     pub threads: Option<usize>,
     /// Wall-clock limit in seconds (the smaller of this and `control.max_wall_seconds` applies).
     pub max_wall_seconds: Option<f64>,
-    /// Energy records go to the observer only: no run keeps its history and the result's
-    /// `energy` stays empty (the service stores records as they come and assembles `/result`
-    /// from its store, issue 19 item 1). Off (the default): the result holds them.
+    /// Energy records and block histories go to the observer only: no run keeps them, and
+    /// the result's `energy` and `histories` stay empty (the service stores them as they come
+    /// and assembles `/result` from its store, issue 19 item 1). Off (the default): the
+    /// result holds them.
     pub stream_energy: bool,
+    /// Refuse, before the first step, a `control.history` that could store more records
+    /// than this (None: no limit). See [`history::check_budget`].
+    pub max_history_records: Option<u64>,
     /// The caller's stop probe, polled through set-up (polyhedra, the cut, the contact search,
     /// lumped points, the equilibrium solve) and between steps of every run and trial: when it
     /// says stop, the run ends with [`RunError::Cancelled`] (step 0 during set-up). The wall

@@ -33,6 +33,7 @@ mod timestep;
 pub mod v3;
 
 pub use integrate::free_rotor;
+pub(crate) use integrate::world_omega;
 pub use model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 pub use plan::{StepPlan, StrengthLoss};
 pub use setup::{build_model, Built};

@@ -5,12 +5,14 @@
 //! every value, returning the first problem as a [`SceneError`] that names the JSON path.
 
 mod error;
+mod history;
 mod loads;
 
 mod validate;
 
 pub use crate::contact::LpRule;
 pub use error::{SceneError, SceneErrorKind};
+pub use history::{check_ids as check_history_ids, HistoryBlocks, HistorySpec, MAX_HISTORY_IDS};
 pub use loads::{
     BaseAcceleration, BaseMotionSpec, BoltSpec, ForceSpec, LoadsSpec, SeismicSpec, WaterSpec,
     MAX_BOLTS, MAX_FORCES, MAX_RECORD_SAMPLES,
@@ -294,6 +296,9 @@ pub struct Control {
     /// it (`equilibrium` for slope scenes and `analysis: "fos"`, `at_rest` otherwise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<Initial>,
+    /// Block histories to store (contract 1.1 §4); absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub history: Option<HistorySpec>,
 }
 
 fn default_max_steps() -> u64 {

@@ -116,6 +116,13 @@ pub(super) fn validate(scene: &Scene) -> R {
     }
     validate_contacts(scene, &scene.contacts)?;
     validate_control(&scene.control)?;
+    if let Some(h) = &scene.control.history {
+        let ids: Option<Vec<String>> = scene
+            .blocks
+            .as_ref()
+            .map(|b| b.iter().map(|b| b.id.clone()).collect());
+        super::history::validate(h, ids.as_deref())?;
+    }
     if let Some(loads) = &scene.loads {
         super::loads::validate(scene, loads)?;
     }

@@ -1,0 +1,150 @@
+//! Block histories of a job (contract 1.1 §4): one block's records over time (JSON pages or
+//! CSV), and every block's pose at one step. Both are readable while the job runs; they grow
+//! batch by batch, in the same transactions as the energy.
+
+use super::error::ApiError;
+use super::params::{JobIdPath, QueryParams};
+use super::series::{csv_page, is_partial, load_job, PageParams, MAX_TRIAL};
+use super::views::{FrameBlock, FramePage, HistoryPage};
+use super::{AppState, Routes};
+use crate::store::{HistoryCoverage, HistoryQuery};
+use axum::extract::State;
+use axum::http::HeaderMap;
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use slopedem_solver::result::HistoryRecord;
+use std::fmt::Write as _;
+
+pub(super) fn routes(r: Routes) -> Routes {
+    r.get("/v1/jobs/{id}/history", history)
+        .get("/v1/jobs/{id}/frames", frames)
+}
+
+/// The CSV header row of a block history (contract 1.1 §4).
+pub const HISTORY_CSV_HEADER: &str = "step,time,dx,dy,dz,rx,ry,rz,vx,vy,vz,wx,wy,wz";
+
+/// What the job's history covers, or 409 naming `control.history` when nothing is stored.
+async fn coverage(state: &AppState, id: uuid::Uuid) -> Result<HistoryCoverage, ApiError> {
+    state
+        .store
+        .history_coverage(id)
+        .await?
+        .ok_or_else(|| ApiError::HistoryNotStored {
+            id: id.to_string(),
+            what: "no block history is stored (yet); a scene stores one when it sets control.history, e.g. {\"blocks\": \"all\"}".into(),
+        })
+}
+
+/// `GET /v1/jobs/{id}/history?block=&from_step=&to_step=&limit=&trial=&format=`.
+async fn history(
+    State(state): State<AppState>,
+    JobIdPath(id): JobIdPath,
+    headers: HeaderMap,
+    params: QueryParams,
+) -> Result<Response, ApiError> {
+    params.allow_only(&["block", "from_step", "to_step", "limit", "trial", "format"])?;
+    let block = params
+        .get("block")
+        .ok_or_else(|| ApiError::param("block", "give the id of a block whose history is stored"))?
+        .to_string();
+    let page = PageParams::of(&params, &headers)?;
+    // The status first: if the job was finished then, every record is already stored.
+    let job = load_job(&state, id).await?;
+    let cover = coverage(&state, id).await?;
+    let Some(&(block_index, _)) = cover.blocks.iter().find(|(_, b)| *b == block) else {
+        return Err(ApiError::HistoryNotStored {
+            id: id.to_string(),
+            what: format!(
+                "block \"{block}\" has no history: control.history covers {} block(s)",
+                cover.blocks.len()
+            ),
+        });
+    };
+    let query = HistoryQuery {
+        trial: page.trial,
+        block_index,
+        from_step: page.from_step,
+        to_step: page.to_step,
+        limit: page.limit + 1,
+    };
+    let mut records = state.store.history(id, query).await?;
+    let next_from_step = page.next_from_step(&mut records, |r| r.step, &job);
+    let partial = is_partial(&job);
+    if page.csv {
+        let mut body = String::with_capacity(200 * (records.len() + 1));
+        body.push_str(HISTORY_CSV_HEADER);
+        body.push('\n');
+        for r in &records {
+            push_csv_row(&mut body, r);
+        }
+        return Ok(csv_page(body, next_from_step, partial, job.attempts));
+    }
+    Ok(Json(HistoryPage {
+        job: id.to_string(),
+        trial: page.trial,
+        block,
+        records,
+        next_from_step,
+        partial,
+        attempt: job.attempts,
+    })
+    .into_response())
+}
+
+/// One CSV line: floats in Rust's shortest round-trip form, as the energy CSV.
+fn push_csv_row(out: &mut String, r: &HistoryRecord) {
+    let _ = write!(out, "{},{:?}", r.step, r.time);
+    for v in r.values() {
+        let _ = write!(out, ",{v:?}");
+    }
+    out.push('\n');
+}
+
+/// `GET /v1/jobs/{id}/frames?step=&trial=`: every block's pose at the last history step ≤
+/// `step` (default: the last stored). Needs `control.history.blocks: "all"`, else 409.
+async fn frames(
+    State(state): State<AppState>,
+    JobIdPath(id): JobIdPath,
+    params: QueryParams,
+) -> Result<Json<FramePage>, ApiError> {
+    params.allow_only(&["step", "trial"])?;
+    let step = params.u64_in("step", 0, i64::MAX as u64)?;
+    let trial = params.u32_in("trial", 0, MAX_TRIAL)?.unwrap_or(0);
+    let job = load_job(&state, id).await?;
+    let cover = coverage(&state, id).await?;
+    if !cover.all {
+        return Err(ApiError::HistoryNotStored {
+            id: id.to_string(),
+            what: format!(
+                "frames need control.history.blocks = \"all\"; this job's history covers {} listed block(s)",
+                cover.blocks.len()
+            ),
+        });
+    }
+    let Some(frame) = state.store.frame(id, trial, step.unwrap_or(i64::MAX as u64)).await? else {
+        return Err(ApiError::HistoryNotStored {
+            id: id.to_string(),
+            what: format!("no history step of trial {trial} is stored (yet)"),
+        });
+    };
+    let ids: std::collections::HashMap<u32, &str> =
+        cover.blocks.iter().map(|(i, b)| (*i, b.as_str())).collect();
+    let blocks = frame
+        .blocks
+        .iter()
+        .map(|(index, r)| FrameBlock {
+            index: *index,
+            id: ids.get(index).copied().unwrap_or_default().to_string(),
+            displacement: r.displacement,
+            rotation: r.rotation,
+        })
+        .collect();
+    Ok(Json(FramePage {
+        job: id.to_string(),
+        trial,
+        step: frame.step,
+        time: frame.time,
+        partial: is_partial(&job),
+        blocks,
+    }))
+}
