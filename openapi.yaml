@@ -329,6 +329,96 @@ paths:
         "500": { $ref: "#/components/responses/InternalError" }
         default: { $ref: "#/components/responses/ConnectionError" }
 
+  /v1/jobs/{id}/history:
+    get:
+      tags: [results]
+      operationId: getJobHistory
+      summary: One block's history by step range (contract 1.1 §4, `control.history`)
+      description: |
+        The records the worker stored for `block` (with `from_step <= step <= to_step`, in
+        step order, at most `limit`): every `control.history.every`-th step, the first and the
+        last. Each record is the block's state as the result's `blocks` gives it: centroid
+        displacement and rotation vector from the start state (the equilibrium start, when the
+        run has one), velocity and angular velocity at the step. The last record of a finished
+        job equals `/blocks`. Stored in the same transactions as the energy, so readable while
+        the job runs; paging (`next_from_step`, `partial`, `attempt`) is as for `/energy`.
+
+        With `Accept: text/csv` or `format=csv`: the header row
+        `step,time,dx,dy,dz,rx,ry,rz,vx,vy,vz,wx,wy,wz`, one record a line (shortest
+        round-trip decimals), `next_from_step` in `X-Next-From-Step`.
+
+        409 `history_not_stored` (path `control.history`) when the job stores no history (its
+        scene has no `control.history`, or nothing is stored yet) or none for this block.
+        A job's history is bounded by `--max-job-history-records` (default 20,000,000 records,
+        about 150 bytes each on SQLite): see `control.history` in the scene schema.
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+        - name: block
+          in: query
+          required: true
+          description: The block's id.
+          schema: { type: string }
+        - $ref: "#/components/parameters/FromStep"
+        - $ref: "#/components/parameters/ToStep"
+        - $ref: "#/components/parameters/EnergyLimit"
+        - $ref: "#/components/parameters/Trial"
+        - $ref: "#/components/parameters/Format"
+      responses:
+        "200":
+          description: A page of records.
+          headers:
+            X-Next-From-Step:
+              description: CSV only; `next_from_step` when it is not null.
+              schema: { type: integer, minimum: 0 }
+            X-Partial:
+              description: CSV only; `partial` (`true` or `false`).
+              schema: { type: string, enum: ["true", "false"] }
+            X-Attempt:
+              description: CSV only; `attempt`.
+              schema: { type: integer, minimum: 0 }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/HistoryPage" }
+            text/csv:
+              schema:
+                type: string
+                examples:
+                  - "step,time,dx,dy,dz,rx,ry,rz,vx,vy,vz,wx,wy,wz\n0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0\n"
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
+
+  /v1/jobs/{id}/frames:
+    get:
+      tags: [results]
+      operationId: getJobFrame
+      summary: Every block's pose at a step (contract 1.1 §4; needs `control.history.blocks` "all")
+      description: |
+        The displacement and rotation of every block stored at the last history step at or
+        before `step` (default: the last stored), in the result's block order; `step` in the
+        answer is the history step served. At a finished job's last step the poses equal
+        `/blocks`. Needs a history of `"all"` blocks: otherwise, or before anything is stored,
+        409 `history_not_stored` naming `control.history`.
+      parameters:
+        - $ref: "#/components/parameters/JobId"
+        - $ref: "#/components/parameters/Step"
+        - $ref: "#/components/parameters/Trial"
+      responses:
+        "200":
+          description: The poses.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/FramePage" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "500": { $ref: "#/components/responses/InternalError" }
+        default: { $ref: "#/components/responses/ConnectionError" }
+
   /v1/jobs/{id}/geometry:
     get:
       tags: [results]
@@ -648,7 +738,8 @@ components:
         an `Idempotency-Key` reused with another body (`idempotency_key_reused`), results of a
         job that is not done (`result_not_ready`), slide flags at a step not reached yet
         (`step_not_reached`), the geometry of a job whose set-up has not stored it
-        (`geometry_not_ready`).
+        (`geometry_not_ready`), a block history or frame the job's `control.history` does not
+        store (`history_not_stored`, path `control.history`).
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
@@ -730,6 +821,7 @@ components:
                 - idempotency_key_reused
                 - result_not_ready
                 - step_not_reached
+                - history_not_stored
                 - geometry_not_ready
                 - not_found
                 - unauthorized
@@ -849,6 +941,55 @@ components:
           type: integer
           minimum: 0
           description: The attempt whose history this is (1 for the first claim, 0 if never claimed).
+
+    HistoryRecord:
+      type: object
+      additionalProperties: false
+      required: [step, time, displacement, rotation, velocity, angular_velocity]
+      properties:
+        step: { type: integer, minimum: 0 }
+        time: { type: number, description: Simulated time, s. }
+        displacement: { $ref: "#/components/schemas/Vec3", description: "Centroid displacement from the start state, m." }
+        rotation: { $ref: "#/components/schemas/Vec3", description: "Rotation vector (axis × angle) from the start orientation, rad." }
+        velocity: { $ref: "#/components/schemas/Vec3", description: "Centroid velocity at the step, m/s." }
+        angular_velocity: { $ref: "#/components/schemas/Vec3", description: "Angular velocity at the step, rad/s, world frame." }
+
+    HistoryPage:
+      type: object
+      additionalProperties: false
+      required: [job, trial, block, records, next_from_step, partial, attempt]
+      properties:
+        job: { type: string }
+        trial: { type: integer, minimum: 0 }
+        block: { type: string }
+        records:
+          type: array
+          items: { $ref: "#/components/schemas/HistoryRecord" }
+        next_from_step: { type: [integer, "null"], minimum: 0, description: As in EnergyPage. }
+        partial: { type: boolean, description: As in EnergyPage. }
+        attempt: { type: integer, minimum: 0 }
+
+    FramePage:
+      type: object
+      additionalProperties: false
+      required: [job, trial, step, time, partial, blocks]
+      properties:
+        job: { type: string }
+        trial: { type: integer, minimum: 0 }
+        step: { type: integer, minimum: 0, description: The history step served (the last at or before the one asked for). }
+        time: { type: number, description: Its time, s. }
+        partial: { type: boolean }
+        blocks:
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [index, id, displacement, rotation]
+            properties:
+              index: { type: integer, minimum: 0 }
+              id: { type: string }
+              displacement: { $ref: "#/components/schemas/Vec3" }
+              rotation: { $ref: "#/components/schemas/Vec3" }
 
     Vec3:
       type: array
@@ -1248,6 +1389,12 @@ components:
             blocks:
               type: array
               items: { $ref: "#/components/schemas/BlockResult" }
+            histories:
+              type: object
+              description: "`slopedem run` only: block histories by id (`control.history`); the service serves them from /history."
+              additionalProperties:
+                type: array
+                items: { $ref: "#/components/schemas/HistoryRecord" }
 
     Scene:
       description: |
@@ -1363,6 +1510,25 @@ components:
                 The start (contract 1.1 §1): at_rest (version 1: springs unloaded, gravity on at
                 once) or equilibrium (the static equilibrium within the joints' strength).
                 Default: equilibrium for slope scenes and analysis fos, at_rest otherwise.
+            history:
+              type: [object, "null"]
+              additionalProperties: false
+              required: [blocks]
+              description: |
+                Block histories (contract 1.1 §4): the listed blocks' states every `every`-th
+                step (default `record_every`) and at the first and last step, served by
+                `/history` and (for "all") `/frames`; `slopedem run` writes them in the result's
+                `histories`. Bounded by `--max-job-history-records` (blocks × (ceil(steps /
+                every) + 2), times `fos.max_trials` + 1 for a search): with `control.dt` given
+                the bound is checked at submit (422 naming `control.history`), with the
+                automatic time step right after set-up (the job ends failed, naming it).
+              properties:
+                blocks:
+                  description: Block ids (each once), "free" (every free block) or "all" (every block, fixed ones as zeros).
+                  oneOf:
+                    - { type: string, enum: [all, free] }
+                    - { type: array, minItems: 1, maxItems: 100000, items: { type: string } }
+                every: { type: integer, minimum: 1, maximum: 18446744073709551615 }
 
     Loads:
       description: |

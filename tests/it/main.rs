@@ -3,6 +3,7 @@
 mod accuracy;
 mod earthquake;
 mod fos;
+mod history;
 mod initial;
 mod loads;
 mod physics;

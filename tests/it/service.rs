@@ -9,6 +9,7 @@ mod faults;
 mod generated_client;
 mod geometry;
 mod harness;
+mod history;
 mod hygiene;
 mod lifecycle;
 mod limits;

@@ -296,8 +296,13 @@ pub struct Control {
     /// it (`equilibrium` for slope scenes and `analysis: "fos"`, `at_rest` otherwise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<Initial>,
-    /// Block histories to store (contract 1.1 §4); absent: none.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Block histories to store (contract 1.1 §4); absent: none. An object or null (serde
+    /// would also take an array of its fields).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "loads::object_only"
+    )]
     pub history: Option<HistorySpec>,
 }
 
