@@ -7,6 +7,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bench_history;
 pub mod bench_http;
 pub mod bench_soak;
 pub mod http;

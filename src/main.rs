@@ -48,6 +48,9 @@ enum BenchCommand {
     /// cancels, killed with SIGKILL and restarted every minute; prints status counts, the RSS
     /// curve, /healthz latency, lost or duplicated jobs and `PRAGMA integrity_check` (issue 19).
     Soak(slopedem::bench_soak::BenchSoakArgs),
+    /// What `control.history: "all"` costs a job of the jointed slope (wall time and database
+    /// bytes per record), against the same job without it (issue 15).
+    History(slopedem::bench_history::BenchHistoryArgs),
 }
 
 #[derive(clap::Args)]
@@ -124,6 +127,7 @@ fn bench(which: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Solver(b) => slopedem_bench::main(&b),
         BenchCommand::Http(h) => slopedem::bench_http::bench_http(h),
         BenchCommand::Soak(s) => slopedem::bench_soak::bench_soak(s),
+        BenchCommand::History(h) => slopedem::bench_history::bench_history(h),
     }
 }
 
