@@ -20,8 +20,10 @@ CREATE TABLE history_blocks (
 
 -- One row per block per history step. `state` holds the twelve doubles dx, dy, dz, rx, ry, rz,
 -- vx, vy, vz, wx, wy, wz as 96 little-endian bytes: exact (-0.0 included) and a third smaller
--- than twelve REAL columns with their type checks. The primary key serves a block's history
--- (a range scan); the index serves a frame (every block at one step).
+-- than twelve REAL columns with their type checks. The primary key follows the order the
+-- worker writes in (step, then block), so a batch appends to the table and a frame (every
+-- block at one step) is a range scan; the small index serves a block's history. Keyed by
+-- block first, a frame of 10⁴ blocks scattered its rows over 10⁴ leaf pages of the table.
 CREATE TABLE histories (
     job          INTEGER NOT NULL REFERENCES jobs (seq) ON DELETE CASCADE,
     trial        INTEGER NOT NULL,
@@ -29,7 +31,7 @@ CREATE TABLE histories (
     step         INTEGER NOT NULL,
     time         ANY     NOT NULL CHECK (typeof(time) = 'real'),
     state        BLOB    NOT NULL CHECK (length(state) = 96),
-    PRIMARY KEY (job, trial, block_index, step)
+    PRIMARY KEY (job, trial, step, block_index)
 ) STRICT, WITHOUT ROWID;
 
-CREATE INDEX histories_by_step ON histories (job, trial, step);
+CREATE INDEX histories_by_block ON histories (job, trial, block_index, step);

@@ -21,7 +21,7 @@ CREATE TABLE histories (
     step         BIGINT           NOT NULL,
     time         DOUBLE PRECISION NOT NULL,
     state        BYTEA            NOT NULL CHECK (length(state) = 96),
-    PRIMARY KEY (job, trial, block_index, step)
+    PRIMARY KEY (job, trial, step, block_index)
 );
 
-CREATE INDEX histories_by_step ON histories (job, trial, step);
+CREATE INDEX histories_by_block ON histories (job, trial, block_index, step);

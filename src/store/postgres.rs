@@ -1088,7 +1088,7 @@ async fn insert_history(tx: &mut Tx, key: i64, rows: &[HistoryRow]) -> Result<()
     sqlx::query(
         "INSERT INTO histories (job, trial, block_index, step, time, state) \
          SELECT $1, * FROM UNNEST($2::int8[], $3::int8[], $4::int8[], $5::float8[], $6::bytea[]) \
-         ON CONFLICT (job, trial, block_index, step) DO UPDATE SET time = excluded.time, \
+         ON CONFLICT (job, trial, step, block_index) DO UPDATE SET time = excluded.time, \
          state = excluded.state",
     )
     .bind(key)

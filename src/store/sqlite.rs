@@ -683,7 +683,7 @@ impl SqliteStore {
         .await?;
         let Some(at) = at else { return Ok(None) };
         let rows: Vec<(i64, f64, Vec<u8>)> = sqlx::query_as(
-            "SELECT block_index, time, state FROM histories INDEXED BY histories_by_step \
+            "SELECT block_index, time, state FROM histories \
              WHERE job = ?1 AND trial = ?2 AND step = ?3 ORDER BY block_index",
         )
         .bind(key)
@@ -1018,7 +1018,7 @@ async fn insert_history(tx: &mut Tx, key: i64, rows: &[HistoryRow]) -> Result<()
             &SQL,
             "histories (job, trial, block_index, step, time, state)",
             6,
-            "ON CONFLICT (job, trial, block_index, step) DO UPDATE SET time = excluded.time, \
+            "ON CONFLICT (job, trial, step, block_index) DO UPDATE SET time = excluded.time, \
              state = excluded.state",
             size,
         );
