@@ -296,7 +296,9 @@ for k in range(int(dur / dt) + 1):
 az = math.radians(160)
 quake = json.loads(json.dumps(base))
 quake["label"] = "3DEC wedge under a synthetic accelerogram (0.35 g sine sweep, out of the slope)"
-quake["control"] = {"duration": 5.0, "record_every": 20, "damping": {"contact": 0.3}}
+quake["control"] = {"duration": 5.0, "record_every": 20, "damping": {"contact": 0.3},
+                    # Every block every 100 steps: the browser view steps through them (/frames).
+                    "history": {"blocks": "all", "every": 100}}
 quake["loads"] = {"base_motion": {"dt": dt, "scale": G, "acceleration": {
     "x": [round(a * math.sin(az), 6) for a in acc], "y": [round(a * math.cos(az), 6) for a in acc]}}}
 line = unit(cross(UA, UB))
