@@ -397,8 +397,8 @@ paths:
       operationId: getJobFrame
       summary: Every block's pose at a step (contract 1.1 §4; needs `control.history.blocks` "all")
       description: |
-        The displacement and rotation of every block stored at the last history step at or
-        before `step` (default: the last stored), in the result's block order; `step` in the
+        The displacement and rotation (and, added by slopedem, the velocity) of every block
+        stored at the last history step at or before `step` (default: the last stored), in the result's block order; `step` in the
         answer is the history step served. At a finished job's last step the poses equal
         `/blocks`. Needs a history of `"all"` blocks: otherwise, or before anything is stored,
         409 `history_not_stored` naming `control.history`.
@@ -984,12 +984,13 @@ components:
           items:
             type: object
             additionalProperties: false
-            required: [index, id, displacement, rotation]
+            required: [index, id, displacement, rotation, velocity]
             properties:
               index: { type: integer, minimum: 0 }
               id: { type: string }
               displacement: { $ref: "#/components/schemas/Vec3" }
               rotation: { $ref: "#/components/schemas/Vec3" }
+              velocity: { $ref: "#/components/schemas/Vec3", description: "Added by slopedem: the centroid velocity at the step, m/s." }
 
     Vec3:
       type: array

@@ -137,6 +137,7 @@ async fn frames(
             id: ids.get(index).copied().unwrap_or_default().to_string(),
             displacement: r.displacement,
             rotation: r.rotation,
+            velocity: r.velocity,
         })
         .collect();
     Ok(Json(FramePage {

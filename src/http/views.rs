@@ -131,6 +131,8 @@ pub struct FrameBlock {
     pub displacement: [f64; 3],
     /// Rotation vector from the start orientation, rad.
     pub rotation: [f64; 3],
+    /// Centroid velocity at the step, m/s.
+    pub velocity: [f64; 3],
 }
 
 /// Final block results (`BlockList`).

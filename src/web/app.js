@@ -305,6 +305,8 @@ async function draw3d(id, job) {
   hud.textContent = `${n} blocks · first draw ${(drawn / 1000).toFixed(2)} s after page start`;
   $('#colour-mode').onchange = (e) => view.setMode(e.target.value);
   view.renderer.domElement.addEventListener('click', (e) => showBlock(id, view, view.pick(e.clientX, e.clientY)));
+  // Picks block i as a click on it would (the browser tests use it to pick without aiming).
+  window.slopedemPick = (i) => showBlock(id, view, i);
   frames(id, view);
   return view;
 }
@@ -323,12 +325,30 @@ function showBlock(id, view, b) {
   history(id, blk.id);
 }
 
+// The picked block's displacement and speed over time, from every page of its history.
 async function history(id, block) {
   const box = $('#pick-history');
-  const r = await json(`/v1/jobs/${id}/history?block=${encodeURIComponent(block)}`);
-  if (!r.ok || !r.body || !Array.isArray(r.body.records)) { box.innerHTML = '<p class="muted">No history stored for this block (control.history).</p>'; return; }
-  const pts = r.body.records.map((h) => [h.time, Math.hypot(...h.displacement)]);
-  lineChart(box, [{ name: '|u|', color: '#1f77b4', points: pts }], { title: `History of ${block}`, xLabel: 'time (s)', yLabel: 'displacement (m)', height: 200, yZero: true });
+  const q = (from) => `/v1/jobs/${id}/history?block=${encodeURIComponent(block)}&from_step=${from}&limit=100000`;
+  const records = [];
+  for (let from = 0, pages = 0; pages < 100; pages++) {
+    const r = await json(q(from));
+    if (!r.ok || !r.body || !Array.isArray(r.body.records)) {
+      if (!records.length) { box.innerHTML = '<p class="muted">No history stored for this block (the scene\'s control.history does not list it).</p>'; return; }
+      break;
+    }
+    records.push(...r.body.records);
+    if (r.body.next_from_step === null || r.body.records.length === 0) break;
+    from = r.body.next_from_step;
+  }
+  box.innerHTML = '<div id="history-chart"></div><div id="speed-chart"></div><button id="dl-history" type="button">History CSV</button>';
+  const u = records.map((h) => [h.time, Math.hypot(...h.displacement)]);
+  const v = records.map((h) => [h.time, Math.hypot(...h.velocity)]);
+  lineChart($('#history-chart'), [{ name: '|u|', color: '#1f77b4', points: u }], { title: `History of ${block} (${records.length} records)`, xLabel: 'time (s)', yLabel: 'displacement (m)', height: 200, yZero: true });
+  lineChart($('#speed-chart'), [{ name: '|v|', color: '#d62728', points: v }], { title: `Speed of ${block}`, xLabel: 'time (s)', yLabel: 'velocity (m/s)', height: 160, yZero: true });
+  $('#dl-history').onclick = async () => {
+    const x = await api(`/v1/jobs/${id}/history?block=${encodeURIComponent(block)}&format=csv`);
+    download(`${id}-${block}-history.csv`, await x.blob());
+  };
 }
 
 // The step slider, when the frames route answers (it needs control.history "all").
@@ -345,6 +365,8 @@ async function frames(id, view) {
     $('#step-label').textContent = slider.value;
     const f = await json(`/v1/jobs/${id}/frames?step=${slider.value}`);
     if (!f.ok || !f.body || !Array.isArray(f.body.blocks)) return;
+    $('#step-label').textContent = `step ${f.body.step} · t = ${fmt(f.body.time)} s`;
+    window.slopedemFrameStep = f.body.step;
     const p = new Float32Array(view.doc.blocks.length * 10);
     const byId = new Map(f.body.blocks.map((b) => [b.id, b]));
     view.doc.blocks.forEach((b, i) => {
@@ -352,6 +374,7 @@ async function frames(id, view) {
       if (!x) return;
       p.set(x.displacement || [0, 0, 0], i * 10);
       p.set(x.rotation || [0, 0, 0], i * 10 + 3);
+      p.set(x.velocity || [0, 0, 0], i * 10 + 6);
       p[i * 10 + 9] = view.poses ? view.poses[i * 10 + 9] : 0;
     });
     view.setPoses(p);

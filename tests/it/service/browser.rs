@@ -322,6 +322,143 @@ async fn the_browser_view_lists_submits_draws_and_picks() {
     server.shutdown();
 }
 
+/// The job page of a scene with `control.history: {"blocks": "all"}`: the step slider appears,
+/// a step shows that frame's poses, and a picked block charts its whole history.
+#[tokio::test]
+async fn the_job_page_steps_through_frames_and_charts_a_block_history() {
+    let db = TestDb::sqlite();
+    let server = Server::start(config(&db.path));
+    let api = Client::new(&server);
+    let mut scene: Value = serde_json::from_str(&example("sliding-block")).expect("json");
+    scene["control"]["history"] = json!({"blocks": "all", "every": 50});
+    let id = submit_and_wait(&api, &scene.to_string()).await;
+    let driver = start_driver();
+    let b = browser(&driver, 1400, 1200).await;
+    b.goto(&format!("{}/jobs/{id}", server.url()))
+        .await
+        .expect("job page");
+    wait_js(&b, "window.slopedemFirstDraw", Duration::from_secs(180)).await;
+    wait_js(
+        &b,
+        "!document.querySelector('#frames-box').hidden",
+        Duration::from_secs(90),
+    )
+    .await;
+    b.execute(
+        "const s = document.querySelector('#step-slider'); s.value = '1000'; s.dispatchEvent(new Event('change')); return true;",
+        vec![],
+    )
+    .await
+    .expect("move the slider");
+    wait_js(&b, "window.slopedemFrameStep === 1000", Duration::from_secs(90)).await;
+    let frame = api.get("/v1/jobs/{id}/frames", &[&id], "step=1000").await.json;
+    assert_eq!(frame["blocks"][1]["id"], "b1");
+    let want: Vec<f32> = frame["blocks"][1]["displacement"]
+        .as_array()
+        .expect("displacement")
+        .iter()
+        .map(|x| x.as_f64().expect("number") as f32)
+        .collect();
+    assert!(want[0] > 0.01, "b1 has slid by step 1000: {want:?}");
+    let shown = b
+        .execute("return Array.from(window.slopedemView.poses.slice(10, 13));", vec![])
+        .await
+        .expect("poses");
+    let shown: Vec<f32> = shown
+        .as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number") as f32)
+        .collect();
+    assert_eq!(shown, want, "the view shows the frame's pose of b1");
+
+    // Pick b1: its history chart lists every stored record.
+    let records = api
+        .get("/v1/jobs/{id}/history", &[&id], "block=b1&limit=100000")
+        .await
+        .json["records"]
+        .as_array()
+        .expect("records")
+        .len();
+    b.execute("window.slopedemPick(1); return true;", vec![])
+        .await
+        .expect("pick");
+    let title = wait_js(
+        &b,
+        "document.querySelector('#history-chart svg') && document.querySelector('#history-chart').textContent",
+        Duration::from_secs(90),
+    )
+    .await;
+    assert!(
+        title.as_str().unwrap_or("").contains(&format!("({records} records)")),
+        "{title}"
+    );
+    wait_js(&b, "document.querySelector('#dl-history')", Duration::from_secs(30)).await;
+    shoot(&b, "history-job.png").await;
+    b.close().await.expect("close the browser");
+    server.shutdown();
+}
+
+/// The job list: "More jobs" follows the cursor past the first 50, a queued job's Cancel
+/// button cancels it, and the status filter shows only the jobs of that status.
+#[tokio::test]
+async fn the_job_list_pages_cancels_and_filters() {
+    let db = TestDb::sqlite();
+    let mut cfg = config(&db.path);
+    cfg.workers = 0;
+    let server = Server::start(cfg);
+    let api = Client::new(&server);
+    let scene = example("sliding-block");
+    let mut ids = Vec::new();
+    for _ in 0..53 {
+        ids.push(api.submit(&scene).await);
+    }
+    let driver = start_driver();
+    let b = browser(&driver, 1400, 1000).await;
+    b.goto(&format!("{}/", server.url())).await.expect("home");
+    let rows = "document.querySelectorAll('#jobs tbody tr[data-id]').length";
+    wait_js(&b, &format!("{rows} === 50"), Duration::from_secs(90)).await;
+    b.find(Locator::Css("#more"))
+        .await
+        .expect("More jobs")
+        .click()
+        .await
+        .expect("click More jobs");
+    wait_js(&b, &format!("{rows} === 53"), Duration::from_secs(90)).await;
+    wait_js(&b, "document.querySelector('#more').hidden", Duration::from_secs(30)).await;
+
+    // Newest first: the first row is the last job submitted.
+    let newest = ids.last().expect("a job").clone();
+    b.find(Locator::Css(&format!("tr[data-id=\"{newest}\"] button.cancel")))
+        .await
+        .expect("its Cancel button")
+        .click()
+        .await
+        .expect("cancel");
+    wait_js(
+        &b,
+        &format!("document.querySelector('tr[data-id=\"{newest}\"] .badge').textContent === 'cancelled'"),
+        Duration::from_secs(90),
+    )
+    .await;
+    assert_eq!(api.get("/v1/jobs/{id}", &[&newest], "").await.json["status"], "cancelled");
+
+    b.execute(
+        "const s = document.querySelector('#status-filter'); s.value = 'cancelled'; s.dispatchEvent(new Event('change')); return true;",
+        vec![],
+    )
+    .await
+    .expect("filter");
+    wait_js(&b, &format!("{rows} === 1"), Duration::from_secs(90)).await;
+    let only = b
+        .execute("return document.querySelector('#jobs tbody tr[data-id]').dataset.id;", vec![])
+        .await
+        .expect("row");
+    assert_eq!(only, json!(newest));
+    b.close().await.expect("close the browser");
+    server.shutdown();
+}
+
 /// Time to first draw of a generated slope of about `SLOPEDEM_DRAW_BLOCKS` blocks (default
 /// 10,000), run for a few steps: from the page's start (performance.now() = 0) to the first
 /// frame rendered with its poses. Prints JSON.

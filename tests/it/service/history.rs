@@ -118,6 +118,7 @@ async fn history_pages_and_frames(db: TestDb) {
         assert_eq!(f["id"], b["id"]);
         assert_eq!(f["displacement"], b["displacement"], "{}", b["id"]);
         assert_eq!(f["rotation"], b["rotation"], "{}", b["id"]);
+        assert_eq!(f["velocity"], b["velocity"], "{}", b["id"]);
     }
     let mid = client.get("/v1/jobs/{id}/frames", &[&id], "step=100").await;
     assert_eq!(mid.json["step"], 99, "the last history step at or before 100");
