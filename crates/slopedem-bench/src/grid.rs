@@ -135,40 +135,71 @@ pub fn bench_grid(args: &GridArgs) -> anyhow::Result<()> {
         let plan = p.built.plan;
         let (model_blocks, model_contacts, model_lps) = p.built.model.heap_bytes();
         let rss_after_setup = rss_bytes();
-        let t1 = Instant::now();
-        let mut rule = SceneStop::new(p.scene.control.stop);
-        let sim = Simulation::new(p.built, p.dt);
-        let options = RunOptions::default();
-        let run = dynamic::drive(&p.scene, sim, &mut rule, 0, &options, &mut NoObserver, t1)?;
-        let step_seconds = t1.elapsed().as_secs_f64();
-        let steps = run.end.steps;
-        Ok(json!({
+        let initial = p.built.start.as_ref().map(|s| s.report.clone());
+        let dt = p.dt;
+        let mut line = json!({
             "bench": "grid",
             "nx": args.nx, "ny": args.ny, "nz": args.nz,
             "blocks": blocks,
             "contacts": contacts,
             "lumped_points": lps,
-            "steps": steps,
             "threads": threads,
             "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
             "full_plan": args.full_plan,
             "plan": format!("{plan:?}"),
-            "dt": p.dt,
+            "dt": dt,
             "setup_seconds": setup_seconds,
-            "step_seconds": step_seconds,
-            "ns_per_lp_step": step_seconds * 1e9 / (steps.max(1) as f64 * lps.max(1) as f64),
-            "ns_per_block_step": step_seconds * 1e9 / (steps.max(1) as f64 * blocks.max(1) as f64),
-            "peak_rss_bytes": peak_rss_bytes(),
             "rss_after_setup_bytes": rss_after_setup,
             "model_bytes": { "blocks": model_blocks, "contacts": model_contacts, "lumped_points": model_lps,
                              "total": model_blocks + model_contacts + model_lps },
-            "initial": run.built.start.as_ref().map(|s| &s.report),
-            "state_hash": state_hash(&run.built.model),
-            "outcome": run.end.outcome.as_str(),
-        }))
+            "initial": initial,
+        });
+        let timed = timed_steps(p, args.steps)?;
+        let ns_per_block_step = timed["step_seconds"].as_f64().unwrap_or(0.0) * 1e9
+            / (timed["steps"].as_u64().unwrap_or(0).max(1) as f64 * blocks.max(1) as f64);
+        if let (Some(o), Some(t)) = (line.as_object_mut(), timed.as_object()) {
+            o.extend(t.clone());
+            o.insert("ns_per_block_step".into(), json!(ns_per_block_step));
+        }
+        Ok(line)
     })?;
     println!("{line}");
     Ok(())
+}
+
+/// `steps` of a prepared scene timed like the grid's (no stop rule, a record at the start and
+/// the end), with the floor they are judged against: `{steps, step_seconds, ns_per_lp_step,
+/// floor, floor_ratio, state_hash, peak_rss_bytes}` (the peak before the triad's arrays).
+pub fn timed_steps(mut p: dynamic::Prepared, steps: u64) -> anyhow::Result<serde_json::Value> {
+    p.scene.control.max_steps = steps;
+    p.scene.control.duration = f64::MAX;
+    p.scene.control.record_every = steps.max(1);
+    p.scene.control.stop = Stop {
+        mode: slopedem_solver::scene::StopMode::None,
+        ..Stop::default()
+    };
+    let lps = p.built.model.n_lps();
+    let (b, c, l) = p.built.model.heap_bytes();
+    let t = Instant::now();
+    let mut rule = SceneStop::new(p.scene.control.stop);
+    let sim = Simulation::new(p.built, p.dt);
+    let run = dynamic::drive(&p.scene, sim, &mut rule, 0, &RunOptions::default(), &mut NoObserver, t)?;
+    let step_seconds = t.elapsed().as_secs_f64();
+    let done = run.end.steps;
+    let ns = step_seconds * 1e9 / (done.max(1) as f64 * lps.max(1) as f64);
+    let peak_rss = peak_rss_bytes();
+    let floor = crate::floor::floor(b + c + l, lps, crate::floor::triad_gbps());
+    let ratio = ns / floor["floor_ns_per_lp_step"].as_f64().unwrap_or(f64::NAN);
+    Ok(json!({
+        "steps": done,
+        "step_seconds": step_seconds,
+        "ns_per_lp_step": ns,
+        "floor": floor,
+        "floor_ratio": ratio,
+        "state_hash": state_hash(&run.built.model),
+        "outcome": run.end.outcome.as_str(),
+        "peak_rss_bytes": peak_rss,
+    }))
 }
 
 /// SHA-256 (first 16 hex digits) of the bits of every free block's position, orientation and

@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod accuracy;
+pub mod floor;
 pub mod grid;
 pub mod harness;
 pub mod slope;
@@ -37,6 +38,10 @@ pub struct SlopeArgs {
     /// Also time the kinematic and limit-equilibrium check (it generates the slope again).
     #[arg(long)]
     pub kinematics: bool,
+    /// Also time this many steps of the slope from its equilibrium start (it generates the
+    /// slope again) and report `steps`: ns per LP-step, its floor and the state hash.
+    #[arg(long)]
+    pub steps: Option<u64>,
 }
 
 /// `slopedem bench accuracy` arguments.

@@ -100,6 +100,18 @@ pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
         let equilibrium_seconds = t3.elapsed().as_secs_f64();
         let initial = built.start.take().map(|s| s.report);
         drop(built);
+        let timed = match args.steps {
+            Some(n) => {
+                let mut sc = slope_scene(spacing);
+                sc.slope.as_mut().expect("slope").max_blocks =
+                    Some(target.saturating_mul(20).max(1000));
+                Some(crate::grid::timed_steps(
+                    slopedem_solver::analysis::dynamic::prepare(sc)?,
+                    n,
+                )?)
+            }
+            None => None,
+        };
         Ok(json!({
             "bench": "slope",
             "cores": cores,
@@ -120,6 +132,7 @@ pub fn bench_slope(args: &SlopeArgs) -> anyhow::Result<()> {
             "peak_rss_before_equilibrium_bytes": rss_before_equilibrium,
             "removable_bodies": removable,
             "peak_rss_bytes": peak_rss_bytes(),
+            "steps": timed,
         }))
     })?;
     println!("{line}");
