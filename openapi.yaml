@@ -402,16 +402,42 @@ paths:
         answer is the history step served. At a finished job's last step the poses equal
         `/blocks`. Needs a history of `"all"` blocks: otherwise, or before anything is stored,
         409 `history_not_stored` naming `control.history`.
+
+        `format=f32` (added by slopedem, for drawing large jobs: 4 MB for 10^5 blocks) gives
+        the frame in the encoding of `/blocks?format=f32`: 10 little-endian 32-bit floats per
+        block in the geometry document's order (displacement, rotation vector, velocity, and
+        the flags as a float: bit 0 the block's slide flag at that step, bit 1 fixed), with
+        the headers `X-Block-Count`, `X-Floats-Per-Block` (10), `X-Step` (the history step
+        served) and `X-Time` (its time, s).
       parameters:
         - $ref: "#/components/parameters/JobId"
         - $ref: "#/components/parameters/Step"
         - $ref: "#/components/parameters/Trial"
+        - name: format
+          in: query
+          required: false
+          schema: { type: string, enum: [json, f32] }
       responses:
         "200":
           description: The poses.
+          headers:
+            X-Block-Count:
+              description: Number of blocks (format=f32).
+              schema: { type: integer }
+            X-Floats-Per-Block:
+              description: Floats per block, 10 (format=f32).
+              schema: { type: integer }
+            X-Step:
+              description: The history step served (format=f32).
+              schema: { type: integer }
+            X-Time:
+              description: Its time, s (format=f32).
+              schema: { type: number }
           content:
             application/json:
               schema: { $ref: "#/components/schemas/FramePage" }
+            application/octet-stream:
+              schema: { type: string, format: binary }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }

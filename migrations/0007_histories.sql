@@ -15,6 +15,7 @@ CREATE TABLE history_blocks (
     job          INTEGER NOT NULL REFERENCES jobs (seq) ON DELETE CASCADE,
     block_id     TEXT    NOT NULL,
     block_index  INTEGER NOT NULL,              -- index in the result's block list
+    fixed        INTEGER NOT NULL CHECK (fixed IN (0, 1)),
     PRIMARY KEY (job, block_id)
 ) STRICT, WITHOUT ROWID;
 

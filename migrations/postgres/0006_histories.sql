@@ -10,6 +10,7 @@ CREATE TABLE history_blocks (
     job          BIGINT NOT NULL,
     block_id     TEXT   NOT NULL,
     block_index  BIGINT NOT NULL,
+    fixed        BOOLEAN NOT NULL,
     PRIMARY KEY (job, block_id)
 );
 

@@ -4,15 +4,17 @@
 
 use super::error::ApiError;
 use super::params::{JobIdPath, QueryParams};
+use super::results::{push_pose, BLOCK_COUNT, FLOATS_PER_BLOCK, POSE_FLOATS};
 use super::series::{csv_page, is_partial, load_job, PageParams, MAX_TRIAL};
 use super::views::{FrameBlock, FramePage, HistoryPage};
 use super::{AppState, Routes};
-use crate::store::{HistoryCoverage, HistoryQuery};
+use crate::store::{CoveredBlock, HistoryCoverage, HistoryQuery};
 use axum::extract::State;
-use axum::http::HeaderMap;
+use axum::http::{header, HeaderMap, HeaderName};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use slopedem_solver::result::HistoryRecord;
+use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
 
 pub(super) fn routes(r: Routes) -> Routes {
@@ -51,7 +53,7 @@ async fn history(
     // The status first: if the job was finished then, every record is already stored.
     let job = load_job(&state, id).await?;
     let cover = coverage(&state, id).await?;
-    let Some(&(block_index, _)) = cover.blocks.iter().find(|(_, b)| *b == block) else {
+    let Some(block_index) = cover.blocks.iter().find(|b| b.id == block).map(|b| b.index) else {
         return Err(ApiError::HistoryNotStored {
             id: id.to_string(),
             what: format!(
@@ -100,16 +102,19 @@ fn push_csv_row(out: &mut String, r: &HistoryRecord) {
     out.push('\n');
 }
 
-/// `GET /v1/jobs/{id}/frames?step=&trial=`: every block's pose at the last history step ≤
-/// `step` (default: the last stored). Needs `control.history.blocks: "all"`, else 409.
+/// `GET /v1/jobs/{id}/frames?step=&trial=&format=`: every block's pose at the last history
+/// step ≤ `step` (default: the last stored). Needs `control.history.blocks: "all"`, else 409.
+/// `format=f32` gives the poses as `/blocks?format=f32` does (10 little-endian f32 a block,
+/// the flags with each block's slide flag at that step), 40 bytes a block.
 async fn frames(
     State(state): State<AppState>,
     JobIdPath(id): JobIdPath,
     params: QueryParams,
-) -> Result<Json<FramePage>, ApiError> {
-    params.allow_only(&["step", "trial"])?;
+) -> Result<Response, ApiError> {
+    params.allow_only(&["step", "trial", "format"])?;
     let step = params.u64_in("step", 0, i64::MAX as u64)?;
     let trial = params.u32_in("trial", 0, MAX_TRIAL)?.unwrap_or(0);
+    let f32 = params.choice("format", &["json", "f32"])? == Some("f32");
     let job = load_job(&state, id).await?;
     let cover = coverage(&state, id).await?;
     if !cover.all {
@@ -127,14 +132,33 @@ async fn frames(
             what: format!("no history step of trial {trial} is stored (yet)"),
         });
     };
-    let ids: std::collections::HashMap<u32, &str> =
-        cover.blocks.iter().map(|(i, b)| (*i, b.as_str())).collect();
+    let covered: HashMap<u32, &CoveredBlock> = cover.blocks.iter().map(|b| (b.index, b)).collect();
+    if f32 {
+        let flags = state.store.slide_flags_at(id, trial, frame.step, &[]).await?;
+        let sliding: HashSet<u32> = flags.iter().filter(|f| f.sliding).map(|f| f.index).collect();
+        let mut body = Vec::with_capacity(frame.blocks.len() * POSE_FLOATS * 4);
+        for (index, r) in &frame.blocks {
+            let fixed = covered.get(index).is_some_and(|b| b.fixed);
+            push_pose(&mut body, [&r.displacement, &r.rotation, &r.velocity], sliding.contains(index), fixed);
+        }
+        return Ok((
+            [
+                (header::CONTENT_TYPE, "application/octet-stream".to_string()),
+                (BLOCK_COUNT, frame.blocks.len().to_string()),
+                (FLOATS_PER_BLOCK, POSE_FLOATS.to_string()),
+                (FRAME_STEP, frame.step.to_string()),
+                (FRAME_TIME, format!("{:?}", frame.time)),
+            ],
+            body,
+        )
+            .into_response());
+    }
     let blocks = frame
         .blocks
         .iter()
         .map(|(index, r)| FrameBlock {
             index: *index,
-            id: ids.get(index).copied().unwrap_or_default().to_string(),
+            id: covered.get(index).map_or_else(String::new, |b| b.id.clone()),
             displacement: r.displacement,
             rotation: r.rotation,
             velocity: r.velocity,
@@ -147,5 +171,11 @@ async fn frames(
         time: frame.time,
         partial: is_partial(&job),
         blocks,
-    }))
+    })
+    .into_response())
 }
+
+/// Response header of an f32 frame: the history step served.
+const FRAME_STEP: HeaderName = HeaderName::from_static("x-step");
+/// Response header of an f32 frame: its time, s.
+const FRAME_TIME: HeaderName = HeaderName::from_static("x-time");

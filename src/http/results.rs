@@ -87,21 +87,26 @@ async fn blocks(
 }
 
 /// Response header: the number of blocks of an f32 pose list.
-const BLOCK_COUNT: HeaderName = HeaderName::from_static("x-block-count");
+pub(super) const BLOCK_COUNT: HeaderName = HeaderName::from_static("x-block-count");
 /// Response header: floats per block of an f32 pose list.
-const FLOATS_PER_BLOCK: HeaderName = HeaderName::from_static("x-floats-per-block");
+pub(super) const FLOATS_PER_BLOCK: HeaderName = HeaderName::from_static("x-floats-per-block");
 
 /// The f32 pose list of `GET /v1/jobs/{id}/blocks?format=f32`.
 fn pose_bytes(blocks: &[BlockResult]) -> Vec<u8> {
     let mut out = Vec::with_capacity(blocks.len() * POSE_FLOATS * 4);
     for b in blocks {
-        let flags = f64::from(u8::from(b.sliding) | (u8::from(b.fixed) << 1));
-        let values = b.displacement.iter().chain(&b.rotation).chain(&b.velocity);
-        for v in values.chain(std::iter::once(&flags)) {
-            out.extend_from_slice(&(*v as f32).to_le_bytes());
-        }
+        push_pose(&mut out, [&b.displacement, &b.rotation, &b.velocity], b.sliding, b.fixed);
     }
     out
+}
+
+/// One block of an f32 pose list: displacement, rotation vector, velocity, then the flags
+/// (bit 0 sliding, bit 1 fixed) as a float: [`POSE_FLOATS`] little-endian f32.
+pub(super) fn push_pose(out: &mut Vec<u8>, state: [&[f64; 3]; 3], sliding: bool, fixed: bool) {
+    let flags = f64::from(u8::from(sliding) | (u8::from(fixed) << 1));
+    for v in state.into_iter().flatten().chain(std::iter::once(&flags)) {
+        out.extend_from_slice(&(*v as f32).to_le_bytes());
+    }
 }
 
 /// `GET /v1/jobs/{id}/geometry`: every block's polyhedron at set-up (contract 1.1 §5), as

@@ -286,8 +286,19 @@ pub struct HistoryRow {
 pub struct HistoryCoverage {
     /// `blocks` was `"all"`: every block, so `/frames` can serve a whole pose set.
     pub all: bool,
-    /// (index in the result's block list, id) of every recorded block.
-    pub blocks: Vec<(u32, String)>,
+    /// Every recorded block: its index in the result's block list, id and whether fixed.
+    pub blocks: Vec<CoveredBlock>,
+}
+
+/// One block a history covers.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CoveredBlock {
+    /// Index in the result's block list.
+    pub index: u32,
+    /// Block id.
+    pub id: String,
+    /// Whether it is a fixed block (its records are zeros).
+    pub fixed: bool,
 }
 
 /// A range of one block's history to read.

@@ -24,7 +24,7 @@ use super::convert::{
     parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
-    BlockFlag, CancelOutcome, ClaimedJob, EnergyQuery, Finish, Frame, HistoryCoverage,
+    BlockFlag, CancelOutcome, ClaimedJob, CoveredBlock, EnergyQuery, Finish, Frame, HistoryCoverage,
     HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress, JobRecord, JobStatus,
     JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued, SlideTransition,
     StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
@@ -641,15 +641,21 @@ impl PgStore {
                 .fetch_optional(&self.pool)
                 .await?;
         let Some(all) = all else { return Ok(None) };
-        let rows: Vec<(i64, String)> = sqlx::query_as(
-            "SELECT block_index, block_id FROM history_blocks WHERE job = $1 ORDER BY block_index",
+        let rows: Vec<(i64, String, bool)> = sqlx::query_as(
+            "SELECT block_index, block_id, fixed FROM history_blocks WHERE job = $1 ORDER BY block_index",
         )
         .bind(key)
         .fetch_all(&self.pool)
         .await?;
         let blocks = rows
             .into_iter()
-            .map(|(i, id)| Ok((to_u32(i, "block_index")?, id)))
+            .map(|(i, id, fixed)| {
+                Ok(CoveredBlock {
+                    index: to_u32(i, "block_index")?,
+                    id,
+                    fixed,
+                })
+            })
             .collect::<Result<_, StoreError>>()?;
         Ok(Some(HistoryCoverage { all, blocks }))
     }
@@ -1051,16 +1057,19 @@ async fn insert_coverage(tx: &mut Tx, key: i64, c: &HistoryCoverage) -> Result<(
     .bind(c.all)
     .execute(&mut **tx)
     .await?;
-    let index: Vec<i64> = c.blocks.iter().map(|(i, _)| i64::from(*i)).collect();
-    let id: Vec<&str> = c.blocks.iter().map(|(_, id)| id.as_str()).collect();
+    let index: Vec<i64> = c.blocks.iter().map(|b| i64::from(b.index)).collect();
+    let id: Vec<&str> = c.blocks.iter().map(|b| b.id.as_str()).collect();
+    let fixed: Vec<bool> = c.blocks.iter().map(|b| b.fixed).collect();
     sqlx::query(
-        "INSERT INTO history_blocks (job, block_index, block_id) \
-         SELECT $1, * FROM UNNEST($2::int8[], $3::text[]) \
-         ON CONFLICT (job, block_id) DO UPDATE SET block_index = excluded.block_index",
+        "INSERT INTO history_blocks (job, block_index, block_id, fixed) \
+         SELECT $1, * FROM UNNEST($2::int8[], $3::text[], $4::bool[]) \
+         ON CONFLICT (job, block_id) DO UPDATE SET block_index = excluded.block_index, \
+         fixed = excluded.fixed",
     )
     .bind(key)
     .bind(index)
     .bind(id)
+    .bind(fixed)
     .execute(&mut **tx)
     .await?;
     Ok(())

@@ -13,7 +13,7 @@ use super::convert::{
     parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
-    BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, Frame,
+    BlockFlag, CancelOutcome, ClaimedJob, CoveredBlock, Durability, EnergyQuery, Finish, Frame,
     HistoryCoverage, HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress,
     JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued,
     SlideTransition, StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
@@ -633,15 +633,21 @@ impl SqliteStore {
                 .fetch_optional(&self.pool)
                 .await?;
         let Some(all) = all else { return Ok(None) };
-        let rows: Vec<(i64, String)> = sqlx::query_as(
-            "SELECT block_index, block_id FROM history_blocks WHERE job = ?1 ORDER BY block_index",
+        let rows: Vec<(i64, String, bool)> = sqlx::query_as(
+            "SELECT block_index, block_id, fixed FROM history_blocks WHERE job = ?1 ORDER BY block_index",
         )
         .bind(key)
         .fetch_all(&self.pool)
         .await?;
         let blocks = rows
             .into_iter()
-            .map(|(i, id)| Ok((to_u32(i, "block_index")?, id)))
+            .map(|(i, id, fixed)| {
+                Ok(CoveredBlock {
+                    index: to_u32(i, "block_index")?,
+                    id,
+                    fixed,
+                })
+            })
             .collect::<Result<_, StoreError>>()?;
         Ok(Some(HistoryCoverage { all, blocks }))
     }
@@ -993,14 +999,19 @@ async fn insert_coverage(tx: &mut Tx, key: i64, c: &HistoryCoverage) -> Result<(
         rest = tail;
         let sql = multi_insert_sql(
             &SQL,
-            "history_blocks (job, block_id, block_index)",
-            3,
-            "ON CONFLICT (job, block_id) DO UPDATE SET block_index = excluded.block_index",
+            "history_blocks (job, block_id, block_index, fixed)",
+            4,
+            "ON CONFLICT (job, block_id) DO UPDATE SET block_index = excluded.block_index, \
+             fixed = excluded.fixed",
             size,
         );
         let mut q = sqlx::query(AssertSqlSafe(sql));
-        for (index, id) in chunk {
-            q = q.bind(key).bind(id.as_str()).bind(i64::from(*index));
+        for b in chunk {
+            q = q
+                .bind(key)
+                .bind(b.id.as_str())
+                .bind(i64::from(b.index))
+                .bind(b.fixed);
         }
         q.execute(&mut **tx).await?;
     }

@@ -361,23 +361,18 @@ async function frames(id, view) {
   slider.value = slider.max;
   $('#frames-box').hidden = false;
   $('#step-label').textContent = slider.value;
+  // Each step is one f32 frame (40 bytes a block: 4 MB for 10^5 blocks), coloured by the
+  // slide flags at that step.
   slider.onchange = async () => {
     $('#step-label').textContent = slider.value;
-    const f = await json(`/v1/jobs/${id}/frames?step=${slider.value}`);
-    if (!f.ok || !f.body || !Array.isArray(f.body.blocks)) return;
-    $('#step-label').textContent = `step ${f.body.step} · t = ${fmt(f.body.time)} s`;
-    window.slopedemFrameStep = f.body.step;
-    const p = new Float32Array(view.doc.blocks.length * 10);
-    const byId = new Map(f.body.blocks.map((b) => [b.id, b]));
-    view.doc.blocks.forEach((b, i) => {
-      const x = byId.get(b.id);
-      if (!x) return;
-      p.set(x.displacement || [0, 0, 0], i * 10);
-      p.set(x.rotation || [0, 0, 0], i * 10 + 3);
-      p.set(x.velocity || [0, 0, 0], i * 10 + 6);
-      p[i * 10 + 9] = view.poses ? view.poses[i * 10 + 9] : 0;
-    });
+    const r = await api(`/v1/jobs/${id}/frames?step=${slider.value}&format=f32`);
+    if (!r.ok) return;
+    const p = new Float32Array(await r.arrayBuffer());
+    if (p.length !== view.doc.blocks.length * 10) return;
+    const step = Number(r.headers.get('X-Step'));
+    $('#step-label').textContent = `step ${step} · t = ${fmt(Number(r.headers.get('X-Time')))} s`;
     view.setPoses(p);
+    window.slopedemFrameStep = step;
   };
 }
 

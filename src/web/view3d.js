@@ -171,7 +171,7 @@ export class SlopeView {
     if (!this.poses) {
       box.innerHTML = `<div><span class="sw" style="background:rgb(184,158,122)"></span>free blocks (no result yet)</div>${fixedKey}`;
     } else if (this.mode === 'slide') {
-      box.innerHTML = '<div><b>Slide flag, last step</b></div><div><span class="sw" style="background:rgb(214,48,39)"></span>sliding</div>' +
+      box.innerHTML = '<div><b>Slide flag at the step shown</b></div><div><span class="sw" style="background:rgb(214,48,39)"></span>sliding</div>' +
         `<div><span class="sw" style="background:rgb(69,117,181)"></span>not sliding</div>${fixedKey}`;
     } else {
       const stops = VIRIDIS.map((c, i) => `rgb(${c}) ${(100 * i) / (VIRIDIS.length - 1)}%`).join(',');

@@ -2,7 +2,7 @@
 //! transitions, hands them to the job's writer task a few times a second, and stops the
 //! solver cooperatively when asked (cancel, shutdown, wall time, lost lease).
 
-use crate::store::{HistoryCoverage, HistoryRow, JobProgress, ProgressBatch, SlideTransition};
+use crate::store::{CoveredBlock, HistoryCoverage, HistoryRow, JobProgress, ProgressBatch, SlideTransition};
 use slopedem_solver::analysis::{Control, HistoryFrame, Observer, Progress};
 use slopedem_solver::geometry::GeometryDoc;
 use slopedem_solver::result::EnergyRecord;
@@ -205,7 +205,12 @@ impl Observer for JobObserver {
                     .blocks
                     .iter()
                     .zip(frame.ids)
-                    .map(|(&b, id)| (u32::try_from(b).unwrap_or(u32::MAX), id.clone()))
+                    .zip(frame.fixed)
+                    .map(|((&b, id), &fixed)| CoveredBlock {
+                        index: u32::try_from(b).unwrap_or(u32::MAX),
+                        id: id.clone(),
+                        fixed,
+                    })
                     .collect(),
             });
         }

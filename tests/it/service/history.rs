@@ -120,9 +120,30 @@ async fn history_pages_and_frames(db: TestDb) {
         assert_eq!(f["rotation"], b["rotation"], "{}", b["id"]);
         assert_eq!(f["velocity"], b["velocity"], "{}", b["id"]);
     }
+    // The f32 frame carries the same numbers, and each block's slide flag at that step.
+    let url = format!("{}/v1/jobs/{id}/frames?step=100&format=f32", server.url());
+    let r = reqwest::get(&url).await.expect("f32 frame");
+    assert_eq!(r.status(), 200);
+    assert_eq!(r.headers()["x-step"], "99");
+    assert_eq!(r.headers()["x-floats-per-block"], "10");
+    let bytes = r.bytes().await.expect("body");
+    let f: Vec<f32> = bytes
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    assert_eq!(f.len(), 10 * listed.len());
+    let slides = client.get("/v1/jobs/{id}/slides", &[&id], "step=99").await.json;
+    let at_99 = by_json.iter().find(|r| r.step == 99).expect("step 99 recorded");
+    for k in 0..3 {
+        assert_eq!(f[10 + k], at_99.displacement[k] as f32);
+        assert_eq!(f[13 + k], at_99.rotation[k] as f32);
+        assert_eq!(f[16 + k], at_99.velocity[k] as f32);
+    }
+    let sliding = slides["blocks"][1]["sliding"] == true;
+    assert!(sliding, "b1 slides from the start: {slides}");
+    assert_eq!((f[9], f[19]), (2.0, 1.0), "the base fixed, b1 sliding at step 99");
     let mid = client.get("/v1/jobs/{id}/frames", &[&id], "step=100").await;
     assert_eq!(mid.json["step"], 99, "the last history step at or before 100");
-    let at_99 = by_json.iter().find(|r| r.step == 99).expect("step 99 recorded");
     let b1 = &mid.json["blocks"][1];
     assert_eq!(b1["id"], "b1");
     assert_eq!(b1["displacement"], json!(at_99.displacement));

@@ -39,8 +39,8 @@ pub const FOS_DEFAULT_MASS_DAMPING: f64 = 0.5;
 struct Recorded {
     energy: Vec<(u32, EnergyRecord)>,
     flags: Vec<(u32, u64, usize, String, bool)>,
-    /// The trial's recorded blocks (scene indices and ids: the same at every history step).
-    history_blocks: (Vec<usize>, Vec<String>),
+    /// The trial's recorded blocks (scene indices, ids, fixed: the same at every step).
+    history_blocks: (Vec<usize>, Vec<String>, Vec<bool>),
     /// Each history step's records.
     history: Vec<(u32, Vec<HistoryRecord>)>,
 }
@@ -55,7 +55,7 @@ impl Observer for Recorded {
     }
     fn on_history(&mut self, frame: &HistoryFrame<'_>) {
         if self.history.is_empty() {
-            self.history_blocks = (frame.blocks.to_vec(), frame.ids.to_vec());
+            self.history_blocks = (frame.blocks.to_vec(), frame.ids.to_vec(), frame.fixed.to_vec());
         }
         self.history.push((frame.trial, frame.records.to_vec()));
     }
@@ -69,12 +69,13 @@ impl Recorded {
         for (t, s, b, id, f) in &self.flags {
             to.on_slide_flag(*t, *s, *b, id, *f);
         }
-        let (blocks, ids) = &self.history_blocks;
+        let (blocks, ids, fixed) = &self.history_blocks;
         for (trial, records) in &self.history {
             to.on_history(&HistoryFrame {
                 trial: *trial,
                 blocks,
                 ids,
+                fixed,
                 records,
             });
         }

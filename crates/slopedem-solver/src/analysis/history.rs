@@ -16,6 +16,8 @@ pub struct HistoryFrame<'a> {
     pub blocks: &'a [usize],
     /// Their ids.
     pub ids: &'a [String],
+    /// Whether each is a fixed block.
+    pub fixed: &'a [bool],
     /// One record per recorded block, all at the same step.
     pub records: &'a [HistoryRecord],
 }
@@ -29,6 +31,8 @@ pub(crate) struct HistoryPlan {
     pub blocks: Vec<usize>,
     /// Their ids.
     pub ids: Vec<String>,
+    /// Whether each is fixed.
+    pub fixed: Vec<bool>,
 }
 
 impl HistoryPlan {
@@ -57,6 +61,7 @@ impl HistoryPlan {
         Ok(Some(HistoryPlan {
             every: h.interval(scene.control.record_every),
             ids: blocks.iter().map(|&s| built.ids[s].clone()).collect(),
+            fixed: blocks.iter().map(|&s| built.fixed[s]).collect(),
             blocks,
         }))
     }
@@ -228,6 +233,7 @@ impl HistoryRecorder {
             trial,
             blocks: &self.plan.blocks,
             ids: &self.plan.ids,
+            fixed: &self.plan.fixed,
             records: &self.frame,
         });
         if let Some(kept) = &mut self.kept {
