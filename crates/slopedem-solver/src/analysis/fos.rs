@@ -123,6 +123,7 @@ pub(super) fn run_fos(
     } = prepare_observed(scene, observer)?;
     built.plan.strength_loss = StrengthLoss::Never;
     warnings.extend(setup_warnings);
+    let start_displacement = built.start.as_ref().map(|st| st.report.max_displacement);
     if let Some(st) = &built.start {
         let d = st.report.max_displacement;
         if d > spec.failure_displacement {
@@ -136,6 +137,7 @@ pub(super) fn run_fos(
     let trials = equilibrium(sim, &scene, &spec, options, observer, t0, &mut warnings)?;
     let mut search = search(&trials, &scene, &spec, options, observer, &mut warnings)?;
     let factor = search.factor(&spec);
+    elastic_failure_warning(&search, &spec, start_displacement, &mut warnings);
     let (shown_trial, shown) = search.shown(&spec);
     let mechanism = mechanism(&shown.built, &trials.reference, spec.failure_displacement);
     let wall = t0.elapsed().as_secs_f64();
@@ -157,6 +159,48 @@ pub(super) fn run_fos(
         shown_trial,
     });
     Ok(doc)
+}
+
+/// Share of `failure_displacement` above which the equilibrium start's elastic displacement
+/// makes a factor suspect ([`elastic_failure_warning`]).
+pub const ELASTIC_SHARE: f64 = 0.1;
+
+/// Share of `failure_displacement` that the stable trial just below the factor may have moved
+/// before [`elastic_failure_warning`] calls the factor suspect.
+pub const PREFAILURE_SHARE: f64 = 0.5;
+
+/// Warns when the trials fail by the joints' elastic–plastic displacement rather than by a
+/// mechanism: the equilibrium start settled more than [`ELASTIC_SHARE`] of
+/// `failure_displacement` at full strength, and the stable trial at the bracket's lower end
+/// (a failed trial above it) already moved more than [`PREFAILURE_SHARE`] of it. Near the
+/// factor the joints yield progressively and the displacement of a trial that still stands
+/// grows to a multiple of the elastic one (about 14 times for the Hoek–Bray wedge), so on
+/// joints this soft a trial below the factor can cross the threshold without a mechanism and
+/// the factor comes out low (issue 12: a cell that cannot be right says so).
+fn elastic_failure_warning(
+    search: &Search,
+    spec: &FosSpec,
+    start_displacement: Option<f64>,
+    warnings: &mut Vec<String>,
+) {
+    let Some(d0) = start_displacement else {
+        return;
+    };
+    if !(search.lo_known && search.hi_known) || d0 <= ELASTIC_SHARE * spec.failure_displacement {
+        return;
+    }
+    let below = search
+        .trials
+        .iter()
+        .filter(|t| t.verdict == "stable" && t.factor == search.lo)
+        .map(|t| t.max_displacement)
+        .fold(0.0, f64::max);
+    if below > PREFAILURE_SHARE * spec.failure_displacement {
+        warnings.push(format!(
+            "fos: the joints are soft for fos.failure_displacement {} m: the equilibrium start settled {d0:.3e} m (more than {ELASTIC_SHARE} of it) and the stable trial at F = {} already moved {below:.3e} m (more than {PREFAILURE_SHARE} of it), so trials can fail by the joints' elastic–plastic displacement rather than by a mechanism; the factor may be low and cannot be trusted; raise failure_displacement well above the elastic displacement",
+            spec.failure_displacement, search.lo
+        ));
+    }
 }
 
 /// The scene as the search runs it: judged by the non-sliding energy, with mass damping
