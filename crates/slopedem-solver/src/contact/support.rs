@@ -104,3 +104,158 @@ fn convex_hull(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     lower.extend(upper);
     lower
 }
+
+/// A load applied at once deflects an elastic system up to twice its static deflection, so
+/// [`rocking`] asks for the rocking equilibrium under twice the block's weight (a scene that
+/// starts at rest loads its springs that way; from the equilibrium start it is a margin).
+pub const ROCKING_DYNAMIC: f64 = 2.0;
+
+/// Samples of the tilt between the rest position and the toe in [`rocking`].
+const ROCKING_SAMPLES: usize = 256;
+
+/// How a block rocks on the springs of its (single) supporting face.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rocking {
+    /// Distance, along the tipping direction, from the LPs' centroid to where the weight line
+    /// meets the face (e), m.
+    pub eccentricity: f64,
+    /// Distance from the LPs' centroid to the outermost LP in that direction (the LP model's
+    /// toe, d), m.
+    pub toe: f64,
+    /// Height of the block's centroid above the face (h), m.
+    pub height: f64,
+    /// The rigid block's toppling margin, the tilt that takes its weight line to the toe,
+    /// (d − e)/h, rad.
+    pub margin: f64,
+    /// The elastic tilt of the tensionless LP springs under [`ROCKING_DYNAMIC`] × the weight,
+    /// without the overturning the tilt itself adds, rad.
+    pub tilt: f64,
+    /// Whether an equilibrium tilt short of the toe exists once that overturning is added
+    /// (the weight line moves h per radian of tilt).
+    pub stands: bool,
+}
+
+/// The rocking of a block of `mass` with centroid `centroid` under gravity `g` on the LPs
+/// `lps` of a face with unit `normal` pointing into the block, joint normal stiffness `kn`
+/// (Pa/m). Each LP is a tensionless spring kn·Ai; the block tilts by ϑ about the axis normal to
+/// the tipping direction t (from the LPs' centroid towards where the weight line meets the
+/// face): LP i at x_i = (p_i − c)·t compresses by δ0 + ϑ·x_i where that is positive. For a
+/// normal load N at eccentricity e' the springs in contact (x_i > s) carry
+/// kn·ϑ·Σ Ai·(x_i − s) = N with moment N·e', which fixes the neutral axis s and ϑ(e'). Tilting
+/// moves the weight line by h·ϑ, so the block stands elastically where ϑ = ϑ(e + h·ϑ) has a
+/// root with e + h·ϑ < d. For a rectangle b wide with the weight beyond its kern this is when
+/// ϑ(e) < 4/27 of the margin (d − e)/h; for a centred block, when N·h < kn·I.
+///
+/// None when the weight line misses the LPs' extent (e ≥ d: the rigid LP block topples too),
+/// when gravity is parallel to the face, or for a face with fewer than two LPs.
+pub fn rocking(
+    lps: &[LumpedPointGeom],
+    normal: Vec3,
+    centroid: Vec3,
+    g: Vec3,
+    mass: f64,
+    kn: f64,
+) -> Option<Rocking> {
+    let area: f64 = lps.iter().map(|l| l.area).sum();
+    let gn = -g.dot(&normal);
+    if lps.len() < 2 || !(area > 0.0) || !(gn > 0.0) || !(kn > 0.0) || !(mass > 0.0) {
+        return None;
+    }
+    let c = lps.iter().map(|l| l.position * l.area).sum::<Vec3>() / area;
+    let height = normal.dot(&(centroid - c));
+    if !(height > 0.0) {
+        return None;
+    }
+    // The weight line x = centroid + τ·g meets the face's plane at p.
+    let p = centroid + g * (height / gn);
+    let off = p - c;
+    let off = off - normal * normal.dot(&off);
+    let e = off.norm();
+    let extent = lps
+        .iter()
+        .map(|l| (l.position - c).norm())
+        .fold(0.0, f64::max);
+    // The tipping direction: towards the weight line, or for a centred weight the direction
+    // of the face's smallest second moment (its weakest rocking axis).
+    let t = if e > 1e-9 * extent {
+        off / e
+    } else {
+        let (u, w) = basis(normal);
+        let (mut iuu, mut iww, mut iuw) = (0.0, 0.0, 0.0);
+        for l in lps {
+            let r = l.position - c;
+            let (a, b) = (r.dot(&u), r.dot(&w));
+            iuu += l.area * a * a;
+            iww += l.area * b * b;
+            iuw += l.area * a * b;
+        }
+        // The principal direction of the smaller moment of [[iuu, iuw], [iuw, iww]].
+        let ang = 0.5 * (2.0 * iuw).atan2(iuu - iww) + std::f64::consts::FRAC_PI_2;
+        u * ang.cos() + w * ang.sin()
+    };
+    let xs: Vec<(f64, f64)> = lps
+        .iter()
+        .map(|l| ((l.position - c).dot(&t), l.area))
+        .collect();
+    let toe = xs.iter().map(|x| x.0).fold(f64::NEG_INFINITY, f64::max);
+    let back = xs.iter().map(|x| x.0).fold(f64::INFINITY, f64::min);
+    if !(e < toe) {
+        return None;
+    }
+    let n = ROCKING_DYNAMIC * mass * gn;
+    // ϑ(e'): the neutral axis s by bisection on the resultant's position e'(s), which rises
+    // from the centroid (s → −∞, every LP in contact) to the toe (s → d).
+    let tilt_at = |ecc: f64| -> Option<f64> {
+        if ecc >= toe {
+            return None;
+        }
+        let moments = |s: f64| {
+            let (mut a0, mut a1) = (0.0, 0.0);
+            for &(x, a) in &xs {
+                if x > s {
+                    a0 += a * (x - s);
+                    a1 += a * (x - s) * x;
+                }
+            }
+            (a0, a1)
+        };
+        // Below `back` every LP is in contact: e'(s) = I/(A·(−s)) (the centroid is at 0), so
+        // the neutral axis of a small eccentricity is s = −I/(A·e').
+        let i: f64 = xs.iter().map(|&(x, a)| a * x * x).sum();
+        let s_full = if ecc > 0.0 { -i / (area * ecc) } else { f64::NEG_INFINITY };
+        let s = if s_full <= back {
+            s_full
+        } else {
+            let (mut lo, mut hi) = (back, toe);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                let (a0, a1) = moments(mid);
+                if a1 < ecc * a0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            0.5 * (lo + hi)
+        };
+        if s == f64::NEG_INFINITY {
+            return Some(0.0);
+        }
+        let (a0, _) = moments(s);
+        Some(n / (kn * a0))
+    };
+    let tilt = tilt_at(e)?;
+    let margin = (toe - e) / height;
+    let stands = (1..ROCKING_SAMPLES).any(|j| {
+        let th = margin * j as f64 / ROCKING_SAMPLES as f64;
+        tilt_at(e + height * th).is_some_and(|t| th >= t)
+    });
+    Some(Rocking {
+        eccentricity: e,
+        toe,
+        height,
+        margin,
+        tilt,
+        stands,
+    })
+}

@@ -87,7 +87,16 @@ pub fn build_model(
 
     let order = ModelOrder::new(&fixed);
     let blocks = block_states(&order, &props, &density, &fixed, &motion);
-    support_warnings(&faces, &props, &fixed, &ids, scene, &mut warnings);
+    support_warnings(
+        &faces,
+        &face_joints,
+        &props,
+        &density,
+        &fixed,
+        &ids,
+        scene,
+        &mut warnings,
+    );
     let length_scale = length_scale(&order, &props);
     drop(props);
 
@@ -670,16 +679,24 @@ fn set_up_inertia(b: &BlockState, s: usize) -> Matrix3<f64> {
 }
 
 /// Warns where a free block resting on a single face would stand on moments but its lumped
-/// points put its weight outside their support (see [`crate::contact::support`]).
+/// points put its weight outside their support (see [`crate::contact::support`]), and where
+/// the joints are so soft that such a block's elastic rocking on the face's lumped points,
+/// with the overturning its own tilt adds, has no equilibrium although the rigid block stands
+/// ([`crate::contact::support::rocking`]): the rigid-block toppling verdict cannot be right
+/// there, and the result says so (issue 12).
+#[allow(clippy::too_many_arguments)]
 fn support_warnings(
     faces: &[ContactFace],
+    face_joints: &[u32],
     props: &[MassProperties],
+    density: &[f64],
     fixed: &[bool],
     ids: &[String],
     scene: &Scene,
     warnings: &mut Vec<String>,
 ) {
-    use crate::contact::support::{classify, Support};
+    use crate::contact::support::{classify, rocking, Support, ROCKING_DYNAMIC};
+    let joint_names: Vec<&String> = scene.joints.keys().collect();
     let g = Vector3::from(scene.gravity);
     let gl = g.norm();
     if gl == 0.0 {
@@ -699,14 +716,36 @@ fn support_warnings(
         }
         let f = &faces[list[0]];
         let other = if f.a == s { f.b } else { f.a };
+        let lps = lumped_points(&f.polygon, scene.contacts.lp_rule, scene.contacts.lp_refine);
         let verdict = classify(
             &f.polygon,
             f.normal,
-            &lumped_points(&f.polygon, scene.contacts.lp_rule, scene.contacts.lp_refine),
+            &lps,
             scene.contacts.lp_rule,
             props[s].centroid,
             g,
         );
+        let into = if f.b == s { f.normal } else { -f.normal };
+        let kn = joint_names
+            .get(face_joints[list[0]] as usize)
+            .map(|j| JointLaw::resolve(&scene.joints[*j], 0.5 * (density[f.a] + density[f.b])).kn);
+        let rock = kn.and_then(|kn| {
+            rocking(
+                &lps,
+                into,
+                props[s].centroid,
+                g,
+                props[s].volume * density[s],
+                kn,
+            )
+            .map(|r| (r, kn))
+        });
+        if let Some((r, kn)) = rock.filter(|(r, _)| !r.stands) {
+            warnings.push(format!(
+                "block \"{}\" rocks on its contact face with \"{}\" (kn {kn:e} Pa/m): its elastic tilt on the face's lumped points under {ROCKING_DYNAMIC} x its weight, {:.3e} rad, with the overturning the tilt adds (its centroid is {:.3e} m above the face) has no equilibrium short of the toe, though its weight line is {:.3e} rad of tilt inside it; on joints this soft the rigid-block toppling verdict (it stands) cannot be trusted",
+                ids[s], ids[other], r.tilt, r.height, r.margin
+            ));
+        }
         if let Some(Support::OnlyInsideFace(fix)) = verdict {
             let cure = match fix {
                 Some(r) => format!("contacts.lp_refine >= {r} resolves it"),
