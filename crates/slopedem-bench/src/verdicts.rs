@@ -10,9 +10,15 @@
 //!   moved less than 1e-6·L;
 //! - `toppling`: an L×L×2L column on φ 80°, lp_refine 3 (the LP model's threshold is
 //!   atan((1 − 1/24)·b/h)), 10% below and above it, 2·sqrt(L) s: stands (turns less than
-//!   0.02 rad, 1.1°), topples (turns more than 0.5 rad);
+//!   0.02 rad, 1.1°), topples (turns more than 0.5 rad); the cell carries either run's
+//!   warnings (below kn 1e9 the standing column's elastic rocking has no equilibrium, and the
+//!   result says so);
 //! - `planar_fos`: a L×L×L/50 slab on 30°, φ 20°, cohesion for a limit-equilibrium factor of
 //!   1.3: the strength-reduction factor within 1%;
+//! - `wedge_fos`: a tetrahedral wedge of edge L along the line of intersection of two fixed
+//!   joint planes, 40/130 and 60/220 (3DEC's sliding wedge), φ 40° on both, no cohesion: the
+//!   strength-reduction factor within 1% of Hoek–Bray's (A + B)·tan φ = 1.27, A and B computed
+//!   here from the planes' orientations (not by the solver's limit equilibrium);
 //! - `stack_fos`: five stacked cubes on a base, φ 30°: stable at every trial factor (the
 //!   factor is `fos.max`);
 //! - `hanging_fos`: an L×L×L/20 slab bonded under a fixed roof, gravity 45° off its normal,
@@ -93,8 +99,10 @@ fn on_base(size: [f64; 3], theta_deg: f64, joint: Value, control: Value, refine:
     })
 }
 
-/// Whether a result warning says the result cannot be trusted (joints too soft for the
-/// contact model, an equilibrium settling beyond the failure threshold).
+/// Whether a result warning says the result cannot be trusted: joints too soft for the
+/// contact model, an equilibrium settling beyond the failure threshold, a factor of safety
+/// whose trials fail by elastic displacement, a block whose elastic rocking on soft joints
+/// has no equilibrium where the rigid block stands (each says "cannot be trusted").
 pub fn untrusted(w: &str) -> bool {
     w.contains("cannot be trusted")
 }
@@ -200,6 +208,7 @@ fn toppling(kn: f64, l: f64) -> anyhow::Result<Cell> {
     let mut turns = Vec::new();
     let (mut wall, mut steps) = (0.0, 0u64);
     let mut last = None;
+    let mut warnings: Vec<String> = Vec::new();
     for theta in [0.9 * crit, 1.1 * crit] {
         let v = on_base(
             [l, l, 2.0 * l],
@@ -214,6 +223,11 @@ fn toppling(kn: f64, l: f64) -> anyhow::Result<Cell> {
         steps += r.steps;
         let rot = b1(&r)?.rotation.iter().map(|x| x * x).sum::<f64>().sqrt();
         turns.push(rot);
+        for w in warnings_of(&r) {
+            if !warnings.contains(&w) {
+                warnings.push(w);
+            }
+        }
         last = Some(r);
     }
     let r = last.expect("two runs");
@@ -226,6 +240,9 @@ fn toppling(kn: f64, l: f64) -> anyhow::Result<Cell> {
     );
     let mut c = cell("toppling", kn, l, verdict, ok, None, None, &r, wall);
     c.steps = steps;
+    // Either run's warning says the cell cannot be right (the soft-rocking one is the
+    // standing run's).
+    c.warnings = warnings;
     Ok(c)
 }
 
@@ -250,6 +267,162 @@ fn planar_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
     let ok = ((f - le) / le).abs() < 0.01;
     Ok(cell(
         "planar_fos",
+        kn,
+        l,
+        format!("F = {f:.3}"),
+        ok,
+        Some(f),
+        Some(le),
+        &r,
+        wall,
+    ))
+}
+
+fn up(dip_deg: f64, dip_direction_deg: f64) -> [f64; 3] {
+    let (d, a) = (dip_deg.to_radians(), dip_direction_deg.to_radians());
+    [a.sin() * d.sin(), a.cos() * d.sin(), d.cos()]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn unit(a: [f64; 3]) -> [f64; 3] {
+    let n = dot(a, a).sqrt();
+    a.map(|x| x / n)
+}
+
+/// `p + s·d` for each (s, d).
+fn at(p: [f64; 3], steps: &[(f64, [f64; 3])]) -> [f64; 3] {
+    let mut q = p;
+    for (s, d) in steps {
+        for k in 0..3 {
+            q[k] += s * d[k];
+        }
+    }
+    q
+}
+
+/// A convex polyhedron spec from its vertices and faces, each face turned counter-clockwise
+/// seen from outside (its Newell normal away from the vertices' mean).
+fn polyhedron(vertices: &[[f64; 3]], faces: &[Vec<usize>]) -> Value {
+    let n = vertices.len() as f64;
+    let mid = [0, 1, 2].map(|k| vertices.iter().map(|v| v[k]).sum::<f64>() / n);
+    let faces: Vec<Vec<usize>> = faces
+        .iter()
+        .map(|f| {
+            let mut normal = [0.0; 3];
+            for (i, &a) in f.iter().enumerate() {
+                let (p, q) = (vertices[a], vertices[f[(i + 1) % f.len()]]);
+                normal[0] += (p[1] - q[1]) * (p[2] + q[2]);
+                normal[1] += (p[2] - q[2]) * (p[0] + q[0]);
+                normal[2] += (p[0] - q[0]) * (p[1] + q[1]);
+            }
+            let out = [0, 1, 2].map(|k| vertices[f[0]][k] - mid[k]);
+            let mut f = f.clone();
+            if dot(normal, out) < 0.0 {
+                f.reverse();
+            }
+            f
+        })
+        .collect();
+    json!({"vertices": vertices, "faces": faces})
+}
+
+/// The prism over the quadrilateral `q` (in order round it), extruded by `d`.
+fn prism(q: [[f64; 3]; 4], d: [f64; 3]) -> Value {
+    let mut v = q.to_vec();
+    v.extend(q.iter().map(|p| at(*p, &[(1.0, d)])));
+    let faces = vec![
+        vec![0, 1, 2, 3],
+        vec![4, 5, 6, 7],
+        vec![0, 1, 5, 4],
+        vec![1, 2, 6, 5],
+        vec![2, 3, 7, 6],
+        vec![3, 0, 4, 7],
+    ];
+    polyhedron(&v, &faces)
+}
+
+/// Hoek & Bray's dry wedge without cohesion (Rock Slope Engineering, the wedge's factor for
+/// friction only): FS = A·tan φ_A + B·tan φ_B with
+/// A = (cos ψ_a − cos ψ_b·cos θ)/(sin ψ_i·sin² θ), B = (cos ψ_b − cos ψ_a·cos θ)/(sin ψ_i·sin² θ),
+/// ψ_a, ψ_b the dips, ψ_i the plunge of the line of intersection, θ the angle between the
+/// normals. Returns (A, B).
+fn hoek_bray(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
+    let (na, nb) = (up(a.0, a.1), up(b.0, b.1));
+    let l = unit(cross(na, nb));
+    let plunge = l[2].abs().asin();
+    let ct = dot(na, nb);
+    let s2 = 1.0 - ct * ct;
+    let (ca, cb) = (a.0.to_radians().cos(), b.0.to_radians().cos());
+    (
+        (ca - cb * ct) / (plunge.sin() * s2),
+        (cb - ca * ct) / (plunge.sin() * s2),
+    )
+}
+
+fn wedge_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
+    // Planes A (40/130) and B (60/220) through the origin; the wedge {na·p ≥ 0, nb·p ≥ 0} is
+    // the tetrahedron with its edge O–U (length L) on their line of intersection (O its lower
+    // end) and its back face U–a–b normal to the line, a on A and b on B, L/2 from U. Each
+    // fixed block is a prism under its plane's face on its own side of the other plane
+    // (extruded along the other plane), so the three blocks meet only on the line.
+    let (pa, pb, phi) = ((40.0, 130.0), (60.0, 220.0), 40.0);
+    let (na, nb) = (up(pa.0, pa.1), up(pb.0, pb.1));
+    let mut dl = unit(cross(na, nb));
+    if dl[2] > 0.0 {
+        dl = dl.map(|x| -x);
+    }
+    let mut ua = cross(na, dl);
+    if dot(nb, ua) < 0.0 {
+        ua = ua.map(|x| -x);
+    }
+    let mut ub = cross(nb, dl);
+    if dot(na, ub) < 0.0 {
+        ub = ub.map(|x| -x);
+    }
+    let o = [0.0; 3];
+    let u = at(o, &[(-l, dl)]);
+    let (a, b) = (at(u, &[(0.5 * l, ua)]), at(u, &[(0.5 * l, ub)]));
+    let wedge = polyhedron(
+        &[o, u, a, b],
+        &[vec![0, 1, 2], vec![0, 1, 3], vec![0, 2, 3], vec![1, 2, 3]],
+    );
+    let (lo, hi) = (at(o, &[(0.5 * l, dl)]), at(u, &[(-0.5 * l, dl)]));
+    let base = |s: [f64; 3], d: [f64; 3]| {
+        prism(
+            [lo, hi, at(hi, &[(1.5 * l, s)]), at(lo, &[(1.5 * l, s)])],
+            d.map(|x| -x * l),
+        )
+    };
+    let v = json!({
+        "version": 1, "label": "verdict sweep: wedge",
+        "gravity": [0.0, 0.0, -G],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"default": joint(kn, phi)},
+        "blocks": [
+            {"id": "plane_a", "material": "rock", "fixed": true, "polyhedron": base(ua, ub)},
+            {"id": "plane_b", "material": "rock", "fixed": true, "polyhedron": base(ub, ua)},
+            {"id": "b1", "material": "rock", "polyhedron": wedge}
+        ],
+        "control": fos_control(l),
+    });
+    let (ca, cb) = hoek_bray(pa, pb);
+    let le = (ca + cb) * phi.to_radians().tan();
+    let (r, wall) = run_value(&v)?;
+    let f = r.fos.as_ref().map_or(f64::NAN, |f| f.factor);
+    let ok = ((f - le) / le).abs() < 0.01;
+    Ok(cell(
+        "wedge_fos",
         kn,
         l,
         format!("F = {f:.3}"),
@@ -346,6 +519,7 @@ pub const CASES: &[(&str, CaseFn)] = &[
     ("sticking", sticking),
     ("toppling", toppling),
     ("planar_fos", planar_fos),
+    ("wedge_fos", wedge_fos),
     ("stack_fos", stack_fos),
     ("hanging_fos", hanging_fos),
 ];
