@@ -447,3 +447,198 @@ fn joints_too_soft_for_the_contact_model_are_warned_at_every_size() {
         }
     }
 }
+
+/// An L×L×2L column on a wide fixed base, gravity `theta` (rad) off the vertical, lp_refine 3,
+/// from the equilibrium start.
+fn column(kn: f64, theta: f64, l: f64) -> serde_json::Value {
+    json!({
+        "version": 1, "label": "column near its toppling angle",
+        "gravity": [G * theta.sin(), 0.0, -G * theta.cos()],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"default": {"kn": kn, "ks": kn / 2.0, "friction_deg": 80.0}},
+        "blocks": [
+            {"id": "base", "material": "rock", "fixed": true,
+             "box": {"center": [0.0, 0.0, -l / 2.0], "size": [40.0 * l, 40.0 * l, l]}},
+            {"id": "b1", "material": "rock",
+             "box": {"center": [0.0, 0.0, l], "size": [l, l, 2.0 * l]}}
+        ],
+        "contacts": {"lp_refine": 3},
+        "control": {"duration": 2.0 * l.sqrt(), "record_every": 200, "initial": "equilibrium",
+                    "damping": {"contact": 0.1}}
+    })
+}
+
+/// Where the rigid-block toppling verdict cannot be right, the result says so. A column
+/// b = L wide with its centroid h = L above its base, at 0.9 of the LP model's toppling angle
+/// (toe d = (1 − 1/24)·L/2, tan θc = d/h), has its weight line at e = h·tan θ, beyond the
+/// kern L/6: on tensionless springs kn only a strip c = 3·(d − e) bears, and the block tilts
+/// by ϑ = 2·N/(kn·L·c²) (N the normal weight, doubled for a load applied at once). Tilting
+/// moves the weight line by h·ϑ towards the toe, and the springs hold the block only while
+/// ϑ·h/(d − e) < 4/27 (x·(1 − x)² = k has a root only for k ≤ 4/27). At kn 1e8 (k ≈ 1.3) the
+/// elastic column topples where the rigid one stands, and the result warns; at kn 1e10
+/// (k ≈ 0.013) it stands, and nothing is said.
+#[test]
+fn a_soft_column_near_its_toppling_angle_is_warned_and_a_stiff_one_is_not() {
+    let l: f64 = 1.0;
+    let (d, h) = ((1.0 - 1.0 / 24.0) * l / 2.0, l);
+    let theta = 0.9 * (d / h).atan();
+    let e = h * theta.tan();
+    assert!(e > l / 6.0 && e < d, "test set-up: e {e}");
+    for (kn, warned) in [(1e8, true), (1e10, false)] {
+        let n = 2.0 * RHO * G * l * l * 2.0 * l * theta.cos();
+        let c = 3.0 * (d - e);
+        let tilt = 2.0 * n / (kn * l * c * c);
+        let k = tilt * h / (d - e);
+        println!("kn {kn:e}: rocking tilt {tilt:.3e} rad, k = {k:.4} (limit 4/27)");
+        assert_eq!(k > 4.0 / 27.0, warned, "test set-up: k {k}");
+        let r = run_value(&column(kn, theta, l), Some(1));
+        let w: Vec<&String> = r
+            .diagnostics
+            .warnings
+            .iter()
+            .filter(|w| w.contains("rocks on its contact face"))
+            .collect();
+        let turn = norm(block(&r, "b1").rotation);
+        println!("  turned {turn:.3e} rad; {w:?}");
+        assert_eq!(w.len(), usize::from(warned), "{:?}", r.diagnostics.warnings);
+        if warned {
+            assert!(w[0].contains("cannot be trusted"), "{}", w[0]);
+            // The warning is real: the elastic column topples.
+            assert!(turn > 0.5, "turned {turn}");
+        } else {
+            assert!(turn < 0.02, "turned {turn}");
+        }
+    }
+}
+
+fn up(dip: f64, dd: f64) -> [f64; 3] {
+    let (d, a) = (dip.to_radians(), dd.to_radians());
+    [a.sin() * d.sin(), a.cos() * d.sin(), d.cos()]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn along(p: [f64; 3], s: f64, d: [f64; 3]) -> [f64; 3] {
+    [p[0] + s * d[0], p[1] + s * d[1], p[2] + s * d[2]]
+}
+
+/// Faces of a convex polyhedron turned counter-clockwise seen from outside.
+fn outward(v: &[[f64; 3]], faces: Vec<Vec<usize>>) -> serde_json::Value {
+    let k = v.len() as f64;
+    let mid = [0, 1, 2].map(|i| v.iter().map(|p| p[i]).sum::<f64>() / k);
+    let faces: Vec<Vec<usize>> = faces
+        .into_iter()
+        .map(|mut f| {
+            let (a, b, c) = (v[f[0]], v[f[1]], v[f[2]]);
+            let n = cross(
+                [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+                [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+            );
+            if dot(n, [a[0] - mid[0], a[1] - mid[1], a[2] - mid[2]]) < 0.0 {
+                f.reverse();
+            }
+            f
+        })
+        .collect();
+    json!({"vertices": v, "faces": faces})
+}
+
+/// A tetrahedral wedge of edge `l` on the line of intersection of planes 40/130 and 60/220
+/// (φ 40°, no cohesion), between two fixed prisms, searched for its factor of safety with
+/// failure_displacement 0.01·l; and Hoek & Bray's factor (A + B)·tan φ,
+/// A = (cos ψa − cos ψb·cos θ)/(sin ψi·sin² θ), B = (cos ψb − cos ψa·cos θ)/(sin ψi·sin² θ).
+fn tetrahedral_wedge(kn: f64, l: f64) -> (serde_json::Value, f64) {
+    let (na, nb) = (up(40.0, 130.0), up(60.0, 220.0));
+    let mut dl = cross(na, nb);
+    let n = dot(dl, dl).sqrt();
+    dl = dl.map(|x| x / n);
+    if dl[2] > 0.0 {
+        dl = dl.map(|x| -x);
+    }
+    let flip = |u: [f64; 3], other: [f64; 3]| if dot(u, other) < 0.0 { u.map(|x| -x) } else { u };
+    let (ua, ub) = (flip(cross(na, dl), nb), flip(cross(nb, dl), na));
+    let o = [0.0; 3];
+    let u = along(o, -l, dl);
+    let wedge = outward(
+        &[o, u, along(u, 0.5 * l, ua), along(u, 0.5 * l, ub)],
+        vec![vec![0, 1, 2], vec![0, 1, 3], vec![0, 2, 3], vec![1, 2, 3]],
+    );
+    let (lo, hi) = (along(o, 0.5 * l, dl), along(u, -0.5 * l, dl));
+    let prism = |s: [f64; 3], down: [f64; 3]| {
+        let q = [lo, hi, along(hi, 1.5 * l, s), along(lo, 1.5 * l, s)];
+        let mut v = q.to_vec();
+        v.extend(q.iter().map(|p| along(*p, -l, down)));
+        outward(
+            &v,
+            vec![
+                vec![0, 1, 2, 3],
+                vec![4, 5, 6, 7],
+                vec![0, 1, 5, 4],
+                vec![1, 2, 6, 5],
+                vec![2, 3, 7, 6],
+                vec![3, 0, 4, 7],
+            ],
+        )
+    };
+    let v = json!({
+        "version": 1, "label": "tetrahedral wedge",
+        "gravity": [0.0, 0.0, -G],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"default": {"kn": kn, "ks": kn / 2.0, "friction_deg": 40.0}},
+        "blocks": [
+            {"id": "a", "material": "rock", "fixed": true, "polyhedron": prism(ua, ub)},
+            {"id": "b", "material": "rock", "fixed": true, "polyhedron": prism(ub, ua)},
+            {"id": "wedge", "material": "rock", "polyhedron": wedge}
+        ],
+        "control": {"duration": 2.0 * l.sqrt(), "record_every": 20, "analysis": "fos",
+                    "damping": {"contact": 0.3},
+                    "fos": {"tolerance": 0.005, "min": 0.5, "max": 3.0,
+                            "failure_displacement": 0.01 * l}}
+    });
+    let plunge = dl[2].abs().asin();
+    let ct = dot(na, nb);
+    let (ca, cb) = (40f64.to_radians().cos(), 60f64.to_radians().cos());
+    let s = plunge.sin() * (1.0 - ct * ct);
+    let hb = ((ca - cb * ct) + (cb - ca * ct)) / s * 40f64.to_radians().tan();
+    (v, hb)
+}
+
+/// The wedge's factor is Hoek–Bray's within 1% from kn 1e7 to 1e13; at kn 1e6 the joints
+/// are too soft for failure_displacement 0.01·L (the equilibrium settles 0.57% of L, and the
+/// stable trial just below the factor moves over half the threshold, so trials fail by
+/// elastic–plastic displacement and the factor comes out 4% low), and the result says so.
+#[test]
+fn the_wedge_factor_is_hoek_bray_and_a_wedge_on_too_soft_joints_is_warned() {
+    for (kn, warned) in [(1e6, true), (1e7, false), (1e10, false), (1e13, false)] {
+        let (v, hb) = tetrahedral_wedge(kn, 1.0);
+        let r = run_value(&v, Some(1));
+        let f = r.fos.as_ref().expect("fos").factor;
+        let w = r
+            .diagnostics
+            .warnings
+            .iter()
+            .find(|w| w.contains("elastic–plastic displacement"));
+        println!(
+            "kn {kn:e}: F {f:.5}, Hoek-Bray {hb:.5}, error {:.3}%, wall {:.2} s, warned {}",
+            100.0 * (f - hb) / hb,
+            r.wall_seconds,
+            w.is_some()
+        );
+        assert_eq!(w.is_some(), warned, "{:?}", r.diagnostics.warnings);
+        if let Some(w) = w {
+            assert!(w.contains("cannot be trusted"), "{w}");
+        } else {
+            assert!((f - hb).abs() < 0.01 * hb, "kn {kn:e}: {f} vs {hb}");
+        }
+    }
+}
