@@ -565,7 +565,13 @@ fn tetrahedral_wedge(kn: f64, l: f64) -> (serde_json::Value, f64) {
     if dl[2] > 0.0 {
         dl = dl.map(|x| -x);
     }
-    let flip = |u: [f64; 3], other: [f64; 3]| if dot(u, other) < 0.0 { u.map(|x| -x) } else { u };
+    let flip = |u: [f64; 3], other: [f64; 3]| {
+        if dot(u, other) < 0.0 {
+            u.map(|x| -x)
+        } else {
+            u
+        }
+    };
     let (ua, ub) = (flip(cross(na, dl), nb), flip(cross(nb, dl), na));
     let o = [0.0; 3];
     let u = along(o, -l, dl);

@@ -158,12 +158,14 @@ pub fn rocking(
 ) -> Option<Rocking> {
     let area: f64 = lps.iter().map(|l| l.area).sum();
     let gn = -g.dot(&normal);
-    if lps.len() < 2 || !(area > 0.0) || !(gn > 0.0) || !(kn > 0.0) || !(mass > 0.0) {
+    // Every scale positive (and not NaN).
+    let positive = |x: f64| x > 0.0;
+    if lps.len() < 2 || ![area, gn, kn, mass].into_iter().all(positive) {
         return None;
     }
     let c = lps.iter().map(|l| l.position * l.area).sum::<Vec3>() / area;
     let height = normal.dot(&(centroid - c));
-    if !(height > 0.0) {
+    if !positive(height) {
         return None;
     }
     // The weight line x = centroid + τ·g meets the face's plane at p.
@@ -199,7 +201,7 @@ pub fn rocking(
         .collect();
     let toe = xs.iter().map(|x| x.0).fold(f64::NEG_INFINITY, f64::max);
     let back = xs.iter().map(|x| x.0).fold(f64::INFINITY, f64::min);
-    if !(e < toe) {
+    if !positive(toe - e) {
         return None;
     }
     let n = ROCKING_DYNAMIC * mass * gn;
@@ -222,7 +224,11 @@ pub fn rocking(
         // Below `back` every LP is in contact: e'(s) = I/(A·(−s)) (the centroid is at 0), so
         // the neutral axis of a small eccentricity is s = −I/(A·e').
         let i: f64 = xs.iter().map(|&(x, a)| a * x * x).sum();
-        let s_full = if ecc > 0.0 { -i / (area * ecc) } else { f64::NEG_INFINITY };
+        let s_full = if ecc > 0.0 {
+            -i / (area * ecc)
+        } else {
+            f64::NEG_INFINITY
+        };
         let s = if s_full <= back {
             s_full
         } else {
