@@ -113,6 +113,9 @@ pub const ROCKING_DYNAMIC: f64 = 2.0;
 /// Samples of the tilt between the rest position and the toe in [`rocking`].
 const ROCKING_SAMPLES: usize = 256;
 
+/// Rounds of [`rocking`]'s fixed-point iteration before it samples instead.
+const ROCKING_ROUNDS: usize = 32;
+
 /// How a block rocks on the springs of its (single) supporting face.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rocking {
@@ -205,6 +208,8 @@ pub fn rocking(
         return None;
     }
     let n = ROCKING_DYNAMIC * mass * gn;
+    // The LPs' second moment about the tipping axis through their centroid.
+    let i: f64 = xs.iter().map(|&(x, a)| a * x * x).sum();
     // ϑ(e'): the neutral axis s by bisection on the resultant's position e'(s), which rises
     // from the centroid (s → −∞, every LP in contact) to the toe (s → d).
     let tilt_at = |ecc: f64| -> Option<f64> {
@@ -223,7 +228,6 @@ pub fn rocking(
         };
         // Below `back` every LP is in contact: e'(s) = I/(A·(−s)) (the centroid is at 0), so
         // the neutral axis of a small eccentricity is s = −I/(A·e').
-        let i: f64 = xs.iter().map(|&(x, a)| a * x * x).sum();
         let s_full = if ecc > 0.0 {
             -i / (area * ecc)
         } else {
@@ -233,7 +237,7 @@ pub fn rocking(
             s_full
         } else {
             let (mut lo, mut hi) = (back, toe);
-            for _ in 0..200 {
+            for _ in 0..64 {
                 let mid = 0.5 * (lo + hi);
                 let (a0, a1) = moments(mid);
                 if a1 < ecc * a0 {
@@ -252,10 +256,36 @@ pub fn rocking(
     };
     let tilt = tilt_at(e)?;
     let margin = (toe - e) / height;
-    let stands = (1..ROCKING_SAMPLES).any(|j| {
-        let th = margin * j as f64 / ROCKING_SAMPLES as f64;
-        tilt_at(e + height * th).is_some_and(|t| th >= t)
-    });
+    // An equilibrium at ϑ: the springs' tilt for the weight line moved by h·ϑ is at most ϑ.
+    let holds = |th: f64| tilt_at(e + height * th).is_some_and(|t| th >= t);
+    // Stiff joints settle at once near twice the tilt without the overturning (one try).
+    // Otherwise ϑ ← ϑ(e + h·ϑ) from a small tilt: it rises to the first equilibrium above it,
+    // or past the toe where there is none (a few rounds either way, unless near the limit,
+    // where the tilts from the rest position to the toe are sampled).
+    let step = margin / ROCKING_SAMPLES as f64;
+    let first = (2.0 * tilt).max(step);
+    let stands = (first < margin && holds(first)) || {
+        let mut x = step;
+        let mut known = None;
+        for _ in 0..ROCKING_ROUNDS {
+            match tilt_at(e + height * x) {
+                Some(t) if t < margin => {
+                    if t <= x + 1e-12 * margin {
+                        known = Some(true);
+                        break;
+                    }
+                    x = t;
+                }
+                _ => {
+                    known = Some(false);
+                    break;
+                }
+            }
+        }
+        known.unwrap_or_else(|| {
+            (1..ROCKING_SAMPLES).any(|j| holds(margin * j as f64 / ROCKING_SAMPLES as f64))
+        })
+    };
     Some(Rocking {
         eccentricity: e,
         toe,

@@ -695,8 +695,10 @@ fn support_warnings(
     scene: &Scene,
     warnings: &mut Vec<String>,
 ) {
-    use crate::contact::support::{classify, rocking, Support, ROCKING_DYNAMIC};
+    use crate::contact::support::{classify, rocking, Rocking, Support, ROCKING_DYNAMIC};
     let joint_names: Vec<&String> = scene.joints.keys().collect();
+    let mut rocking_worst: Option<(usize, usize, Rocking, f64)> = None;
+    let mut rocking_count = 0usize;
     let g = Vector3::from(scene.gravity);
     let gl = g.norm();
     if gl == 0.0 {
@@ -741,10 +743,14 @@ fn support_warnings(
             .map(|r| (r, kn))
         });
         if let Some((r, kn)) = rock.filter(|(r, _)| !r.stands) {
-            warnings.push(format!(
-                "block \"{}\" rocks on its contact face with \"{}\" (kn {kn:e} Pa/m): its elastic tilt on the face's lumped points under {ROCKING_DYNAMIC} x its weight, {:.3e} rad, with the overturning the tilt adds (its centroid is {:.3e} m above the face) has no equilibrium short of the toe, though its weight line is {:.3e} rad of tilt inside it; on joints this soft the rigid-block toppling verdict (it stands) cannot be trusted",
-                ids[s], ids[other], r.tilt, r.height, r.margin
-            ));
+            // The block whose tilt is the largest share of its margin names the warning.
+            let worse = rocking_worst
+                .as_ref()
+                .is_none_or(|w| r.tilt / r.margin > w.2.tilt / w.2.margin);
+            if worse {
+                rocking_worst = Some((s, other, r, kn));
+            }
+            rocking_count += 1;
         }
         if let Some(Support::OnlyInsideFace(fix)) = verdict {
             let cure = match fix {
@@ -756,6 +762,16 @@ fn support_warnings(
                 ids[s], ids[other]
             ));
         }
+    }
+    if let Some((s, other, r, kn)) = rocking_worst {
+        let others = match rocking_count - 1 {
+            0 => String::new(),
+            n => format!(" ({n} other block(s) likewise)"),
+        };
+        warnings.push(format!(
+            "block \"{}\" rocks on its contact face with \"{}\" (kn {kn:e} Pa/m){others}: its elastic tilt on the face's lumped points under {ROCKING_DYNAMIC} x its weight, {:.3e} rad, with the overturning the tilt adds (its centroid is {:.3e} m above the face) has no equilibrium short of the toe, though its weight line is {:.3e} rad of tilt inside it; on joints this soft the rigid-block toppling verdict (it stands) cannot be trusted",
+            ids[s], ids[other], r.tilt, r.height, r.margin
+        ));
     }
 }
 
