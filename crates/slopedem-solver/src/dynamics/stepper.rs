@@ -13,12 +13,6 @@ use super::terms::{Gravity, MassDamping};
 const CONTACT_CHUNK: usize = 512;
 /// Free blocks per parallel task.
 const BLOCK_CHUNK: usize = 1024;
-/// Below this many lumped points a step's passes run as one task each, on the calling thread
-/// (issue 20: at the 10³ grid's 11,200 LPs two threads were slower than one, their wake-ups
-/// costing more than the work they share). The arithmetic is per contact and per block, so the
-/// result is the same bits either way.
-pub(crate) const SERIAL_BELOW_LPS: usize = 20_000;
-
 /// What a step must compute besides the motion itself.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct StepMode {
@@ -44,16 +38,16 @@ pub(crate) struct Stepper {
 }
 
 impl Stepper {
-    /// Prepares the fixed parallel chunks of `model` (one per pass for a model under
-    /// [`SERIAL_BELOW_LPS`]).
+    /// Prepares the fixed parallel chunks of `model`. A model of at most one chunk (under
+    /// about 2,000 LPs) steps on the calling thread; measured on this 2-core machine (issue
+    /// 20), two threads beat one from the first size with two chunks (the 7³ grid) up, so no
+    /// larger size is forced onto one thread.
     pub(crate) fn new(model: &Model, plan: StepPlan, dt: f64) -> Self {
-        let serial = model.n_lps() < SERIAL_BELOW_LPS;
-        let size = |chunk: usize| if serial { usize::MAX } else { chunk };
         Stepper {
             dt,
             plan,
-            contact_chunks: chunk_bounds(model.n_contacts(), size(CONTACT_CHUNK)),
-            block_chunks: chunk_bounds(model.blocks.n_free, size(BLOCK_CHUNK)),
+            contact_chunks: chunk_bounds(model.n_contacts(), CONTACT_CHUNK),
+            block_chunks: chunk_bounds(model.blocks.n_free, BLOCK_CHUNK),
         }
     }
 
