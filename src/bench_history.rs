@@ -56,7 +56,10 @@ async fn run(args: &BenchHistoryArgs) -> anyhow::Result<serde_json::Value> {
     result
 }
 
-async fn measure(args: &BenchHistoryArgs, dir: &std::path::Path) -> anyhow::Result<serde_json::Value> {
+async fn measure(
+    args: &BenchHistoryArgs,
+    dir: &std::path::Path,
+) -> anyhow::Result<serde_json::Value> {
     let db = dir.join("history.db");
     let mut config = crate::ServiceConfig::new(db.clone());
     config.bind = "127.0.0.1:0".into();

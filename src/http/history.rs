@@ -126,7 +126,11 @@ async fn frames(
             ),
         });
     }
-    let Some(frame) = state.store.frame(id, trial, step.unwrap_or(i64::MAX as u64)).await? else {
+    let Some(frame) = state
+        .store
+        .frame(id, trial, step.unwrap_or(i64::MAX as u64))
+        .await?
+    else {
         return Err(ApiError::HistoryNotStored {
             id: id.to_string(),
             what: format!("no history step of trial {trial} is stored (yet)"),
@@ -134,12 +138,24 @@ async fn frames(
     };
     let covered: HashMap<u32, &CoveredBlock> = cover.blocks.iter().map(|b| (b.index, b)).collect();
     if f32 {
-        let flags = state.store.slide_flags_at(id, trial, frame.step, &[]).await?;
-        let sliding: HashSet<u32> = flags.iter().filter(|f| f.sliding).map(|f| f.index).collect();
+        let flags = state
+            .store
+            .slide_flags_at(id, trial, frame.step, &[])
+            .await?;
+        let sliding: HashSet<u32> = flags
+            .iter()
+            .filter(|f| f.sliding)
+            .map(|f| f.index)
+            .collect();
         let mut body = Vec::with_capacity(frame.blocks.len() * POSE_FLOATS * 4);
         for (index, r) in &frame.blocks {
             let fixed = covered.get(index).is_some_and(|b| b.fixed);
-            push_pose(&mut body, [&r.displacement, &r.rotation, &r.velocity], sliding.contains(index), fixed);
+            push_pose(
+                &mut body,
+                [&r.displacement, &r.rotation, &r.velocity],
+                sliding.contains(index),
+                fixed,
+            );
         }
         return Ok((
             [
@@ -158,7 +174,9 @@ async fn frames(
         .iter()
         .map(|(index, r)| FrameBlock {
             index: *index,
-            id: covered.get(index).map_or_else(String::new, |b| b.id.clone()),
+            id: covered
+                .get(index)
+                .map_or_else(String::new, |b| b.id.clone()),
             displacement: r.displacement,
             rotation: r.rotation,
             velocity: r.velocity,

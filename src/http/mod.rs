@@ -118,7 +118,9 @@ impl Routes {
 }
 
 fn build() -> (Router<AppState>, Router<AppState>, Vec<RouteSpec>) {
-    let v1 = history::routes(results::routes(series::routes(jobs::routes(Routes::new(true)))));
+    let v1 = history::routes(results::routes(series::routes(jobs::routes(Routes::new(
+        true,
+    )))));
     let open = web::routes(meta::routes(Routes::new(false)));
     let mut table = v1.table;
     table.extend(open.table);

@@ -95,7 +95,12 @@ pub(super) const FLOATS_PER_BLOCK: HeaderName = HeaderName::from_static("x-float
 fn pose_bytes(blocks: &[BlockResult]) -> Vec<u8> {
     let mut out = Vec::with_capacity(blocks.len() * POSE_FLOATS * 4);
     for b in blocks {
-        push_pose(&mut out, [&b.displacement, &b.rotation, &b.velocity], b.sliding, b.fixed);
+        push_pose(
+            &mut out,
+            [&b.displacement, &b.rotation, &b.velocity],
+            b.sliding,
+            b.fixed,
+        );
     }
     out
 }

@@ -20,14 +20,14 @@
 //! Times are the database's (`now()`), so hosts' clocks do not matter.
 
 use super::convert::{
-    history_record, history_state_bytes, initial_columns, optional_triple, parse_id,
-    parse_status, summary_json, to_i64, to_u32, to_u64,
+    history_record, history_state_bytes, initial_columns, optional_triple, parse_id, parse_status,
+    summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
-    BlockFlag, CancelOutcome, ClaimedJob, CoveredBlock, EnergyQuery, Finish, Frame, HistoryCoverage,
-    HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress, JobRecord, JobStatus,
-    JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued, SlideTransition,
-    StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
+    BlockFlag, CancelOutcome, ClaimedJob, CoveredBlock, EnergyQuery, Finish, Frame,
+    HistoryCoverage, HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress,
+    JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued,
+    SlideTransition, StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
 };
 use slopedem_solver::result::{BlockResult, EnergyRecord, HistoryRecord};
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions, PgRow};
@@ -660,7 +660,11 @@ impl PgStore {
         Ok(Some(HistoryCoverage { all, blocks }))
     }
 
-    async fn do_history(&self, id: Uuid, q: HistoryQuery) -> Result<Vec<HistoryRecord>, StoreError> {
+    async fn do_history(
+        &self,
+        id: Uuid,
+        q: HistoryQuery,
+    ) -> Result<Vec<HistoryRecord>, StoreError> {
         let to_step = match q.to_step {
             Some(s) => to_i64(s, "to_step")?,
             None => i64::MAX,
@@ -709,7 +713,10 @@ impl PgStore {
         let mut blocks = Vec::with_capacity(rows.len());
         for (index, t, state) in &rows {
             time = *t;
-            blocks.push((to_u32(*index, "block_index")?, history_record(at, *t, state)?));
+            blocks.push((
+                to_u32(*index, "block_index")?,
+                history_record(at, *t, state)?,
+            ));
         }
         Ok(Some(Frame {
             step: to_u64(at, "step")?,

@@ -9,8 +9,8 @@
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
 use super::convert::{
-    history_record, history_state_bytes, initial_columns, optional_triple, parse_id,
-    parse_status, summary_json, to_i64, to_u32, to_u64,
+    history_record, history_state_bytes, initial_columns, optional_triple, parse_id, parse_status,
+    summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, CoveredBlock, Durability, EnergyQuery, Finish, Frame,
@@ -652,7 +652,11 @@ impl SqliteStore {
         Ok(Some(HistoryCoverage { all, blocks }))
     }
 
-    async fn do_history(&self, id: Uuid, q: HistoryQuery) -> Result<Vec<HistoryRecord>, StoreError> {
+    async fn do_history(
+        &self,
+        id: Uuid,
+        q: HistoryQuery,
+    ) -> Result<Vec<HistoryRecord>, StoreError> {
         let to_step = match q.to_step {
             Some(s) => to_i64(s, "to_step")?,
             None => i64::MAX,
@@ -701,7 +705,10 @@ impl SqliteStore {
         let mut blocks = Vec::with_capacity(rows.len());
         for (index, t, state) in &rows {
             time = *t;
-            blocks.push((to_u32(*index, "block_index")?, history_record(at, *t, state)?));
+            blocks.push((
+                to_u32(*index, "block_index")?,
+                history_record(at, *t, state)?,
+            ));
         }
         Ok(Some(Frame {
             step: to_u64(at, "step")?,

@@ -2,7 +2,9 @@
 //! transitions, hands them to the job's writer task a few times a second, and stops the
 //! solver cooperatively when asked (cancel, shutdown, wall time, lost lease).
 
-use crate::store::{CoveredBlock, HistoryCoverage, HistoryRow, JobProgress, ProgressBatch, SlideTransition};
+use crate::store::{
+    CoveredBlock, HistoryCoverage, HistoryRow, JobProgress, ProgressBatch, SlideTransition,
+};
 use slopedem_solver::analysis::{Control, HistoryFrame, Observer, Progress};
 use slopedem_solver::geometry::GeometryDoc;
 use slopedem_solver::result::EnergyRecord;
@@ -216,11 +218,17 @@ impl Observer for JobObserver {
         }
         self.batch
             .history
-            .extend(frame.blocks.iter().zip(frame.records).map(|(&b, r)| HistoryRow {
-                trial: frame.trial,
-                block_index: u32::try_from(b).unwrap_or(u32::MAX),
-                record: *r,
-            }));
+            .extend(
+                frame
+                    .blocks
+                    .iter()
+                    .zip(frame.records)
+                    .map(|(&b, r)| HistoryRow {
+                        trial: frame.trial,
+                        block_index: u32::try_from(b).unwrap_or(u32::MAX),
+                        record: *r,
+                    }),
+            );
     }
 
     fn wants_geometry(&self) -> bool {

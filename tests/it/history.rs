@@ -90,7 +90,10 @@ fn the_last_record_is_the_final_state_and_all_includes_fixed_blocks() {
         }
         turned = turned.max(norm(b.rotation));
     }
-    assert!(turned > 0.1, "the column topples: the check covers rotation ({turned})");
+    assert!(
+        turned > 0.1,
+        "the column topples: the check covers rotation ({turned})"
+    );
     // "free" leaves the fixed blocks out.
     v["control"]["history"] = json!({"blocks": "free", "every": 25});
     let free = run_value(&v, Some(2));
@@ -136,7 +139,12 @@ fn a_search_shows_the_history_of_its_shown_trial() {
     assert!(!r.histories.is_empty());
     for b in r.blocks.iter().filter(|b| !b.fixed) {
         let last = history(&r, &b.id).last().expect("a record");
-        assert_eq!((last.step, last.displacement), (r.steps, b.displacement), "{}", b.id);
+        assert_eq!(
+            (last.step, last.displacement),
+            (r.steps, b.displacement),
+            "{}",
+            b.id
+        );
     }
 }
 
@@ -150,14 +158,42 @@ fn rejected(v: &Value) -> (String, String) {
 #[test]
 fn bad_history_specs_are_named_by_their_path() {
     let cases = [
-        (json!({"blocks": ["b1", "nope"]}), "control.history.blocks[1]", "nope"),
-        (json!({"blocks": ["b1", "b1"]}), "control.history.blocks[1]", "twice"),
+        (
+            json!({"blocks": ["b1", "nope"]}),
+            "control.history.blocks[1]",
+            "nope",
+        ),
+        (
+            json!({"blocks": ["b1", "b1"]}),
+            "control.history.blocks[1]",
+            "twice",
+        ),
         (json!({"blocks": []}), "control.history.blocks", "no block"),
-        (json!({"blocks": "some"}), "control.history.blocks", "\"all\", \"free\""),
-        (json!({"blocks": 3}), "control.history.blocks", "\"all\", \"free\""),
-        (json!({"blocks": "all", "every": 0}), "control.history.every", ">= 1"),
-        (json!({"blocks": "all", "every": -1}), "control.history.every", ""),
-        (json!({"blocks": "all", "evry": 2}), "control.history.evry", "unknown field"),
+        (
+            json!({"blocks": "some"}),
+            "control.history.blocks",
+            "\"all\", \"free\"",
+        ),
+        (
+            json!({"blocks": 3}),
+            "control.history.blocks",
+            "\"all\", \"free\"",
+        ),
+        (
+            json!({"blocks": "all", "every": 0}),
+            "control.history.every",
+            ">= 1",
+        ),
+        (
+            json!({"blocks": "all", "every": -1}),
+            "control.history.every",
+            "",
+        ),
+        (
+            json!({"blocks": "all", "evry": 2}),
+            "control.history.evry",
+            "unknown field",
+        ),
         (json!({"every": 2}), "control.history", "blocks"),
         (json!(["b1"]), "control.history", "an object or null"),
     ];
@@ -241,15 +277,25 @@ fn the_budget_names_control_history_when_dt_is_given() {
 fn slopedem_run_writes_histories() {
     let dir = tempfile::tempdir().expect("temp dir");
     let scene = dir.path().join("slide.json");
-    std::fs::write(&scene, sliding(json!({"blocks": ["b1"], "every": 100})).to_string())
-        .expect("write scene");
+    std::fs::write(
+        &scene,
+        sliding(json!({"blocks": ["b1"], "every": 100})).to_string(),
+    )
+    .expect("write scene");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_slopedem"))
         .args(["run", scene.to_str().unwrap()])
         .output()
         .expect("slopedem run");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let doc: ResultDoc = serde_json::from_slice(&out.stdout).expect("a result document");
     let h = history(&doc, "b1");
     assert_eq!(h.first().map(|x| x.step), Some(0));
-    assert_eq!(h.last().map(|x| x.displacement), Some(doc.blocks[1].displacement));
+    assert_eq!(
+        h.last().map(|x| x.displacement),
+        Some(doc.blocks[1].displacement)
+    );
 }

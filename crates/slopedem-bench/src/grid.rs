@@ -183,7 +183,15 @@ pub fn timed_steps(mut p: dynamic::Prepared, steps: u64) -> anyhow::Result<serde
     let t = Instant::now();
     let mut rule = SceneStop::new(p.scene.control.stop);
     let sim = Simulation::new(p.built, p.dt);
-    let run = dynamic::drive(&p.scene, sim, &mut rule, 0, &RunOptions::default(), &mut NoObserver, t)?;
+    let run = dynamic::drive(
+        &p.scene,
+        sim,
+        &mut rule,
+        0,
+        &RunOptions::default(),
+        &mut NoObserver,
+        t,
+    )?;
     let step_seconds = t.elapsed().as_secs_f64();
     let done = run.end.steps;
     let ns = step_seconds * 1e9 / (done.max(1) as f64 * lps.max(1) as f64);

@@ -73,12 +73,10 @@ impl HistoryRecord {
     /// The twelve state values in the order of the CSV columns dx … wz.
     pub fn values(&self) -> [f64; 12] {
         let mut v = [0.0; 12];
-        for k in 0..3 {
-            v[k] = self.displacement[k];
-            v[3 + k] = self.rotation[k];
-            v[6 + k] = self.velocity[k];
-            v[9 + k] = self.angular_velocity[k];
-        }
+        v[0..3].copy_from_slice(&self.displacement);
+        v[3..6].copy_from_slice(&self.rotation);
+        v[6..9].copy_from_slice(&self.velocity);
+        v[9..12].copy_from_slice(&self.angular_velocity);
         v
     }
 

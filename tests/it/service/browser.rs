@@ -350,8 +350,16 @@ async fn the_job_page_steps_through_frames_and_charts_a_block_history() {
     )
     .await
     .expect("move the slider");
-    wait_js(&b, "window.slopedemFrameStep === 1000", Duration::from_secs(90)).await;
-    let frame = api.get("/v1/jobs/{id}/frames", &[&id], "step=1000").await.json;
+    wait_js(
+        &b,
+        "window.slopedemFrameStep === 1000",
+        Duration::from_secs(90),
+    )
+    .await;
+    let frame = api
+        .get("/v1/jobs/{id}/frames", &[&id], "step=1000")
+        .await
+        .json;
     assert_eq!(frame["blocks"][1]["id"], "b1");
     let want: Vec<f32> = frame["blocks"][1]["displacement"]
         .as_array()
@@ -361,7 +369,10 @@ async fn the_job_page_steps_through_frames_and_charts_a_block_history() {
         .collect();
     assert!(want[0] > 0.01, "b1 has slid by step 1000: {want:?}");
     let shown = b
-        .execute("return Array.from(window.slopedemView.poses.slice(10, 13));", vec![])
+        .execute(
+            "return Array.from(window.slopedemView.poses.slice(10, 13));",
+            vec![],
+        )
         .await
         .expect("poses");
     let shown: Vec<f32> = shown
@@ -390,10 +401,18 @@ async fn the_job_page_steps_through_frames_and_charts_a_block_history() {
     )
     .await;
     assert!(
-        title.as_str().unwrap_or("").contains(&format!("({records} records)")),
+        title
+            .as_str()
+            .unwrap_or("")
+            .contains(&format!("({records} records)")),
         "{title}"
     );
-    wait_js(&b, "document.querySelector('#dl-history')", Duration::from_secs(30)).await;
+    wait_js(
+        &b,
+        "document.querySelector('#dl-history')",
+        Duration::from_secs(30),
+    )
+    .await;
     shoot(&b, "history-job.png").await;
     b.close().await.expect("close the browser");
     server.shutdown();
@@ -425,23 +444,35 @@ async fn the_job_list_pages_cancels_and_filters() {
         .await
         .expect("click More jobs");
     wait_js(&b, &format!("{rows} === 53"), Duration::from_secs(90)).await;
-    wait_js(&b, "document.querySelector('#more').hidden", Duration::from_secs(30)).await;
+    wait_js(
+        &b,
+        "document.querySelector('#more').hidden",
+        Duration::from_secs(30),
+    )
+    .await;
 
     // Newest first: the first row is the last job submitted.
     let newest = ids.last().expect("a job").clone();
-    b.find(Locator::Css(&format!("tr[data-id=\"{newest}\"] button.cancel")))
-        .await
-        .expect("its Cancel button")
-        .click()
-        .await
-        .expect("cancel");
+    b.find(Locator::Css(&format!(
+        "tr[data-id=\"{newest}\"] button.cancel"
+    )))
+    .await
+    .expect("its Cancel button")
+    .click()
+    .await
+    .expect("cancel");
     wait_js(
         &b,
-        &format!("document.querySelector('tr[data-id=\"{newest}\"] .badge').textContent === 'cancelled'"),
+        &format!(
+            "document.querySelector('tr[data-id=\"{newest}\"] .badge').textContent === 'cancelled'"
+        ),
         Duration::from_secs(90),
     )
     .await;
-    assert_eq!(api.get("/v1/jobs/{id}", &[&newest], "").await.json["status"], "cancelled");
+    assert_eq!(
+        api.get("/v1/jobs/{id}", &[&newest], "").await.json["status"],
+        "cancelled"
+    );
 
     b.execute(
         "const s = document.querySelector('#status-filter'); s.value = 'cancelled'; s.dispatchEvent(new Event('change')); return true;",
@@ -451,7 +482,10 @@ async fn the_job_list_pages_cancels_and_filters() {
     .expect("filter");
     wait_js(&b, &format!("{rows} === 1"), Duration::from_secs(90)).await;
     let only = b
-        .execute("return document.querySelector('#jobs tbody tr[data-id]').dataset.id;", vec![])
+        .execute(
+            "return document.querySelector('#jobs tbody tr[data-id]').dataset.id;",
+            vec![],
+        )
         .await
         .expect("row");
     assert_eq!(only, json!(newest));

@@ -35,7 +35,10 @@ async fn json_pages(client: &Client, id: &str, block: &str, limit: u32) -> Vec<H
         assert_eq!(r.json["block"], block);
         let page = records(&r.json);
         assert!(page.len() <= limit as usize);
-        assert!(page.iter().all(|x| x.step >= from), "a page starts at from_step");
+        assert!(
+            page.iter().all(|x| x.step >= from),
+            "a page starts at from_step"
+        );
         all.extend(page);
         match r.json["next_from_step"].as_u64() {
             Some(next) => from = next,
@@ -91,7 +94,10 @@ async fn history_pages_and_frames(db: TestDb) {
     assert!(expected.len() > 100, "several pages: {}", expected.len());
 
     let by_json = json_pages(&client, &id, "b1", 97).await;
-    assert_eq!(&by_json, expected, "JSON pages: no gap, no overlap, the same records");
+    assert_eq!(
+        &by_json, expected,
+        "JSON pages: no gap, no overlap, the same records"
+    );
     let by_csv = csv_pages(&client, &id, "b1", 250).await;
     assert_eq!(&by_csv, expected, "CSV pages round-trip every double");
     let steps: Vec<u64> = by_json.iter().map(|r| r.step).collect();
@@ -103,7 +109,11 @@ async fn history_pages_and_frames(db: TestDb) {
     let end = 0.5 * a * cli.time * cli.time;
     for r in &by_json {
         let u = (r.displacement.iter().map(|x| x * x).sum::<f64>()).sqrt();
-        assert!((u - 0.5 * a * r.time * r.time).abs() <= 1e-9 * end, "step {}", r.step);
+        assert!(
+            (u - 0.5 * a * r.time * r.time).abs() <= 1e-9 * end,
+            "step {}",
+            r.step
+        );
     }
 
     // The frame at the last step is /blocks; an earlier step gives the last history step ≤ it.
@@ -132,8 +142,14 @@ async fn history_pages_and_frames(db: TestDb) {
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect();
     assert_eq!(f.len(), 10 * listed.len());
-    let slides = client.get("/v1/jobs/{id}/slides", &[&id], "step=99").await.json;
-    let at_99 = by_json.iter().find(|r| r.step == 99).expect("step 99 recorded");
+    let slides = client
+        .get("/v1/jobs/{id}/slides", &[&id], "step=99")
+        .await
+        .json;
+    let at_99 = by_json
+        .iter()
+        .find(|r| r.step == 99)
+        .expect("step 99 recorded");
     for k in 0..3 {
         assert_eq!(f[10 + k], at_99.displacement[k] as f32);
         assert_eq!(f[13 + k], at_99.rotation[k] as f32);
@@ -141,19 +157,33 @@ async fn history_pages_and_frames(db: TestDb) {
     }
     let sliding = slides["blocks"][1]["sliding"] == true;
     assert!(sliding, "b1 slides from the start: {slides}");
-    assert_eq!((f[9], f[19]), (2.0, 1.0), "the base fixed, b1 sliding at step 99");
+    assert_eq!(
+        (f[9], f[19]),
+        (2.0, 1.0),
+        "the base fixed, b1 sliding at step 99"
+    );
     let mid = client.get("/v1/jobs/{id}/frames", &[&id], "step=100").await;
-    assert_eq!(mid.json["step"], 99, "the last history step at or before 100");
+    assert_eq!(
+        mid.json["step"], 99,
+        "the last history step at or before 100"
+    );
     let b1 = &mid.json["blocks"][1];
     assert_eq!(b1["id"], "b1");
     assert_eq!(b1["displacement"], json!(at_99.displacement));
 
     // A range: to_step bounds the page and the page says nothing follows.
     let r = client
-        .get("/v1/jobs/{id}/history", &[&id], "block=b1&from_step=30&to_step=60")
+        .get(
+            "/v1/jobs/{id}/history",
+            &[&id],
+            "block=b1&from_step=30&to_step=60",
+        )
         .await;
     let page = records(&r.json);
-    assert_eq!(page.iter().map(|x| x.step).collect::<Vec<_>>(), (30..=60).step_by(3).collect::<Vec<_>>());
+    assert_eq!(
+        page.iter().map(|x| x.step).collect::<Vec<_>>(),
+        (30..=60).step_by(3).collect::<Vec<_>>()
+    );
     assert!(r.json["next_from_step"].is_null());
     server.shutdown();
 }
@@ -179,13 +209,21 @@ async fn what_is_not_stored_is_409_naming_control_history(db: TestDb) {
         let job = client.wait_finished(id, Duration::from_secs(120)).await;
         assert_eq!(job["status"], "done", "{job}");
     }
-    let r = client.get("/v1/jobs/{id}/frames", &[&listed], "step=0").await;
+    let r = client
+        .get("/v1/jobs/{id}/frames", &[&listed], "step=0")
+        .await;
     assert_history_409(&r, "\"all\"");
-    let r = client.get("/v1/jobs/{id}/history", &[&listed], "block=base").await;
+    let r = client
+        .get("/v1/jobs/{id}/history", &[&listed], "block=base")
+        .await;
     assert_history_409(&r, "base");
-    let ok = client.get("/v1/jobs/{id}/history", &[&listed], "block=b1").await;
+    let ok = client
+        .get("/v1/jobs/{id}/history", &[&listed], "block=b1")
+        .await;
     assert_eq!(ok.status, 200, "{}", ok.text);
-    let r = client.get("/v1/jobs/{id}/history", &[&none], "block=b1").await;
+    let r = client
+        .get("/v1/jobs/{id}/history", &[&none], "block=b1")
+        .await;
     assert_history_409(&r, "control.history");
     let r = client.get("/v1/jobs/{id}/frames", &[&none], "").await;
     assert_history_409(&r, "control.history");
@@ -196,7 +234,9 @@ async fn what_is_not_stored_is_409_naming_control_history(db: TestDb) {
         .await;
     assert_eq!((r.status, r.path()), (400, Some("limit")), "{}", r.text);
     let unknown = uuid::Uuid::now_v7().to_string();
-    let r = client.get("/v1/jobs/{id}/history", &[&unknown], "block=b1").await;
+    let r = client
+        .get("/v1/jobs/{id}/history", &[&unknown], "block=b1")
+        .await;
     assert_eq!(r.status, 404, "{}", r.text);
     server.shutdown();
 }
@@ -210,7 +250,9 @@ async fn a_history_over_the_limit_is_refused(db: TestDb) {
     let client = Client::new(&server);
     let mut fixed_dt = sliding(json!({"blocks": "all", "every": 1}));
     fixed_dt["control"]["dt"] = json!(1e-4);
-    let r = client.post("/v1/jobs", &[], Some(&fixed_dt.to_string())).await;
+    let r = client
+        .post("/v1/jobs", &[], Some(&fixed_dt.to_string()))
+        .await;
     assert_eq!(r.status, 422, "{}", r.text);
     assert_eq!(r.path(), Some("control.history"), "{}", r.text);
 
@@ -219,8 +261,14 @@ async fn a_history_over_the_limit_is_refused(db: TestDb) {
     let job = client.wait_finished(&id, Duration::from_secs(120)).await;
     assert_eq!(job["status"], "failed", "{job}");
     let error = job["error"].as_str().expect("an error");
-    assert!(error.contains("control.history") && error.contains("100"), "{error}");
-    assert_eq!(job["progress"]["step"], 0, "refused before the first step: {job}");
+    assert!(
+        error.contains("control.history") && error.contains("100"),
+        "{error}"
+    );
+    assert_eq!(
+        job["progress"]["step"], 0,
+        "refused before the first step: {job}"
+    );
 
     let small = sliding(json!({"blocks": ["b1"], "every": 1000}));
     let id = client.submit(&small.to_string()).await;

@@ -403,7 +403,10 @@ impl Recorder {
             first_sliding: self.first_sliding,
             end,
             peak_kinetic: self.peak,
-            histories: self.history.map(HistoryRecorder::into_histories).unwrap_or_default(),
+            histories: self
+                .history
+                .map(HistoryRecorder::into_histories)
+                .unwrap_or_default(),
         }
     }
 }

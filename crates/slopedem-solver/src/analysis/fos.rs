@@ -55,7 +55,11 @@ impl Observer for Recorded {
     }
     fn on_history(&mut self, frame: &HistoryFrame<'_>) {
         if self.history.is_empty() {
-            self.history_blocks = (frame.blocks.to_vec(), frame.ids.to_vec(), frame.fixed.to_vec());
+            self.history_blocks = (
+                frame.blocks.to_vec(),
+                frame.ids.to_vec(),
+                frame.fixed.to_vec(),
+            );
         }
         self.history.push((frame.trial, frame.records.to_vec()));
     }

@@ -84,7 +84,13 @@ impl HistoryPlan {
         out.extend(self.blocks.iter().map(|&s| {
             let p = pose(built, s, Velocities::AtLookedStep { first: step == 0 });
             // A diverged state is recorded as zeros (the result warns about the block).
-            let finite = |x: [f64; 3]| if x.iter().all(|c| c.is_finite()) { x } else { [0.0; 3] };
+            let finite = |x: [f64; 3]| {
+                if x.iter().all(|c| c.is_finite()) {
+                    x
+                } else {
+                    [0.0; 3]
+                }
+            };
             HistoryRecord {
                 step,
                 time,
@@ -172,10 +178,15 @@ pub(crate) fn pose(built: &Built, s: usize, v: Velocities) -> Pose {
     };
     let (velocity, angular_velocity) = match v {
         Velocities::Synchronised => (b.vel[mi], b.omega[mi]),
-        Velocities::AtLookedStep { first: true } => (b.vel_prev[mi], omega_of(built, mi, b.ang_mom_prev[mi])),
+        Velocities::AtLookedStep { first: true } => {
+            (b.vel_prev[mi], omega_of(built, mi, b.ang_mom_prev[mi]))
+        }
         Velocities::AtLookedStep { first: false } => {
             let l = v3::scale(v3::add(b.ang_mom[mi], b.ang_mom_prev[mi]), 0.5);
-            (v3::scale(v3::add(b.vel[mi], b.vel_prev[mi]), 0.5), omega_of(built, mi, l))
+            (
+                v3::scale(v3::add(b.vel[mi], b.vel_prev[mi]), 0.5),
+                omega_of(built, mi, l),
+            )
         }
     };
     Pose {

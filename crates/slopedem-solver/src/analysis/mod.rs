@@ -14,10 +14,10 @@ pub mod kinematics;
 pub mod stop;
 
 use crate::geometry::GeometryDoc;
-pub use history::HistoryFrame;
 use crate::result::{EnergyRecord, ResultDoc};
 use crate::scene::Analysis;
 use crate::scene::{Scene, SceneError};
+pub use history::HistoryFrame;
 
 /// What a caller can tell the running solver after each step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

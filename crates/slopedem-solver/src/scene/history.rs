@@ -110,10 +110,16 @@ pub fn check_ids(ids: &[String], known: &[String]) -> Result<(), SceneError> {
     for (i, id) in ids.iter().enumerate() {
         let path = format!("control.history.blocks[{i}]");
         if !known.contains(id.as_str()) {
-            return Err(SceneError::invalid(path, format!("no block has id \"{id}\"")));
+            return Err(SceneError::invalid(
+                path,
+                format!("no block has id \"{id}\""),
+            ));
         }
         if !seen.insert(id.as_str()) {
-            return Err(SceneError::invalid(path, format!("\"{id}\" is listed twice")));
+            return Err(SceneError::invalid(
+                path,
+                format!("\"{id}\" is listed twice"),
+            ));
         }
     }
     Ok(())
