@@ -191,11 +191,11 @@ pub(super) fn run_fos(
 }
 
 /// Share of `failure_displacement` above which the equilibrium start's elastic displacement
-/// makes a factor suspect ([`elastic_failure_warning`]).
+/// makes a factor suspect (`elastic_failure_warning`).
 pub const ELASTIC_SHARE: f64 = 0.1;
 
 /// Share of `failure_displacement` that the stable trial just below the factor may have moved
-/// before [`elastic_failure_warning`] calls the factor suspect.
+/// before `elastic_failure_warning` calls the factor suspect.
 pub const PREFAILURE_SHARE: f64 = 0.5;
 
 /// Warns when the trials fail by the joints' elastic–plastic displacement rather than by a

@@ -1,6 +1,6 @@
 //! Block histories (contract 1.1 §4, `control.history`): which blocks a run records, at which
 //! steps, and each block's state there, measured exactly as the result's `blocks` are (one
-//! [`pose`] serves both), so the last record of a block equals its final state.
+//! `pose` serves both), so the last record of a block equals its final state.
 
 use super::{Observer, RunError};
 use crate::dynamics::{v3, Built, Simulation};

@@ -86,7 +86,7 @@ pub struct RunOptions {
     /// result holds them.
     pub stream_energy: bool,
     /// Refuse, before the first step, a `control.history` that could store more records
-    /// than this (None: no limit). See [`history::check_budget`].
+    /// than this (None: no limit). See `history::check_budget`.
     pub max_history_records: Option<u64>,
     /// The caller's stop probe, polled through set-up (polyhedra, the cut, the contact search,
     /// lumped points, the equilibrium solve) and between steps of every run and trial: when it
