@@ -45,13 +45,14 @@ async fn history(
     params: QueryParams,
 ) -> Result<Response, ApiError> {
     params.allow_only(&["block", "from_step", "to_step", "limit", "trial", "format"])?;
+    let page = PageParams::of(&params, &headers)?;
+    // The status first: if the job was finished then, every record is already stored. An
+    // unknown job is 404 whatever else the request lacks.
+    let job = load_job(&state, id).await?;
     let block = params
         .get("block")
         .ok_or_else(|| ApiError::param("block", "give the id of a block whose history is stored"))?
         .to_string();
-    let page = PageParams::of(&params, &headers)?;
-    // The status first: if the job was finished then, every record is already stored.
-    let job = load_job(&state, id).await?;
     let cover = coverage(&state, id).await?;
     let Some(block_index) = cover.blocks.iter().find(|b| b.id == block).map(|b| b.index) else {
         return Err(ApiError::HistoryNotStored {

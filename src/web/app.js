@@ -351,13 +351,17 @@ async function history(id, block) {
   };
 }
 
-// The step slider, when the frames route answers (it needs control.history "all").
+// The step slider, when the frames route answers (it needs control.history "all"). A
+// factor-of-safety job steps through the trial its 3D view shows.
 async function frames(id, view) {
-  const probe = await api(`/v1/jobs/${id}/frames?step=0`);
+  const summary = await json(`/v1/jobs/${id}/summary`);
+  const fos = summary.ok && summary.body ? summary.body.fos : null;
+  const trial = fos ? fos.shown_trial : 0;
+  const probe = await api(`/v1/jobs/${id}/frames?step=0&trial=${trial}`);
   if (probe.status !== 200) return;
   const job = (await json(`/v1/jobs/${id}`)).body;
   const slider = $('#step-slider');
-  slider.max = String(job.progress.step);
+  slider.max = String(summary.ok && summary.body ? summary.body.steps : job.progress.step);
   slider.value = slider.max;
   $('#frames-box').hidden = false;
   $('#step-label').textContent = slider.value;
@@ -365,7 +369,7 @@ async function frames(id, view) {
   // slide flags at that step.
   slider.onchange = async () => {
     $('#step-label').textContent = slider.value;
-    const r = await api(`/v1/jobs/${id}/frames?step=${slider.value}&format=f32`);
+    const r = await api(`/v1/jobs/${id}/frames?step=${slider.value}&trial=${trial}&format=f32`);
     if (!r.ok) return;
     const p = new Float32Array(await r.arrayBuffer());
     if (p.length !== view.doc.blocks.length * 10) return;

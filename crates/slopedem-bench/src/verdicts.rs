@@ -1,7 +1,6 @@
 //! The verdict sweep of `slopedem bench stability --verdicts` (issue 12): every
 //! verdict-bearing case at kn = 1e6 … 1e15 Pa/m (ks = kn/2) and block sizes 0.1, 1, 10 and
-//! 100 m, each verdict checked against its formula, written as a section of
-//! docs/stability.md.
+//! 100 m, each verdict checked against its formula, written to docs/stability-verdicts.md.
 //!
 //! Cases (a cube of edge L unless said; g 9.81, ρ 2600; time scaled with sqrt(L/g)):
 //! - `sliding`: on 30°, φ 20°, from equilibrium, 0.5·sqrt(L) s: flagged, and the distance
