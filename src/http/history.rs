@@ -31,10 +31,15 @@ async fn coverage(state: &AppState, id: uuid::Uuid) -> Result<HistoryCoverage, A
         .store
         .history_coverage(id)
         .await?
-        .ok_or_else(|| ApiError::HistoryNotStored {
-            id: id.to_string(),
-            what: "no block history is stored (yet); a scene stores one when it sets control.history, e.g. {\"blocks\": \"all\"}".into(),
-        })
+        .ok_or_else(|| not_stored(id))
+}
+
+/// 409 naming `control.history`: the job has stored no block history.
+fn not_stored(id: uuid::Uuid) -> ApiError {
+    ApiError::HistoryNotStored {
+        id: id.to_string(),
+        what: "no block history is stored (yet); a scene stores one when it sets control.history, e.g. {\"blocks\": \"all\"}".into(),
+    }
 }
 
 /// `GET /v1/jobs/{id}/history?block=&from_step=&to_step=&limit=&trial=&format=`.
@@ -53,14 +58,15 @@ async fn history(
         .get("block")
         .ok_or_else(|| ApiError::param("block", "give the id of a block whose history is stored"))?
         .to_string();
-    let cover = coverage(&state, id).await?;
-    let Some(block_index) = cover.blocks.iter().find(|b| b.id == block).map(|b| b.index) else {
+    let Some(block_index) = state
+        .store
+        .history_block(id, &block)
+        .await?
+        .ok_or_else(|| not_stored(id))?
+    else {
         return Err(ApiError::HistoryNotStored {
             id: id.to_string(),
-            what: format!(
-                "block \"{block}\" has no history: control.history covers {} block(s)",
-                cover.blocks.len()
-            ),
+            what: format!("block \"{block}\" has no history: control.history does not list it"),
         });
     };
     let query = HistoryQuery {

@@ -506,6 +506,15 @@ pub trait JobStore: Send + Sync + 'static {
     /// What a job's history covers, once its worker has stored the first history records.
     fn history_coverage(&self, id: Uuid) -> StoreFuture<'_, Option<HistoryCoverage>>;
 
+    /// One block of a job's history, by id, without reading the others: None when no history
+    /// is stored (yet), `Some(None)` when the history does not cover the block, else its
+    /// index in the result's block list.
+    fn history_block<'a>(
+        &'a self,
+        id: Uuid,
+        block: &'a str,
+    ) -> StoreFuture<'a, Option<Option<u32>>>;
+
     /// A page of one block's history, in step order.
     fn history(&self, id: Uuid, query: HistoryQuery) -> StoreFuture<'_, Vec<HistoryRecord>>;
 

@@ -652,6 +652,27 @@ impl SqliteStore {
         Ok(Some(HistoryCoverage { all, blocks }))
     }
 
+    async fn do_history_block(
+        &self,
+        id: Uuid,
+        block: &str,
+    ) -> Result<Option<Option<u32>>, StoreError> {
+        let Some(key) = self.job_key(id).await? else {
+            return Ok(None);
+        };
+        let stored: Option<(Option<i64>,)> = sqlx::query_as(
+            "SELECT (SELECT block_index FROM history_blocks WHERE job = ?1 AND block_id = ?2) \
+             FROM history_coverage WHERE job = ?1",
+        )
+        .bind(key)
+        .bind(block)
+        .fetch_optional(&self.pool)
+        .await?;
+        stored
+            .map(|(index,)| index.map(|i| to_u32(i, "block_index")).transpose())
+            .transpose()
+    }
+
     async fn do_history(
         &self,
         id: Uuid,
@@ -831,6 +852,14 @@ impl JobStore for SqliteStore {
 
     fn history_coverage(&self, id: Uuid) -> StoreFuture<'_, Option<HistoryCoverage>> {
         Box::pin(self.do_coverage(id))
+    }
+
+    fn history_block<'a>(
+        &'a self,
+        id: Uuid,
+        block: &'a str,
+    ) -> StoreFuture<'a, Option<Option<u32>>> {
+        Box::pin(self.do_history_block(id, block))
     }
 
     fn history(&self, id: Uuid, query: HistoryQuery) -> StoreFuture<'_, Vec<HistoryRecord>> {
