@@ -15,9 +15,16 @@ pub fn endless_scene() -> String {
 
 /// The sliding block with `max_steps` chosen so that the run takes about `seconds` here.
 pub fn scene_taking(seconds: f64) -> String {
+    // The step cost is timed on 200,000 steps of the same scene: the example's 3,928 steps
+    // timed mostly its set-up, and a clean-clone CI run got a job 6 times shorter than asked
+    // (0.16 s for 1 s), done before its first progress flush could show it running.
+    const PROBE_STEPS: u64 = 200_000;
+    let probe = sliding_block_with(
+        json!({"duration": 1.0e5, "max_steps": PROBE_STEPS, "record_every": 20}),
+    );
     let t0 = Instant::now();
-    let probe = in_process(SLIDING_BLOCK);
-    let per_step = t0.elapsed().as_secs_f64() / probe.steps.max(1) as f64;
+    let run = in_process(&probe);
+    let per_step = t0.elapsed().as_secs_f64() / run.steps.max(1) as f64;
     let steps = ((seconds / per_step) as u64).clamp(2_000, 40_000_000);
     sliding_block_with(json!({"duration": 1.0e5, "max_steps": steps, "record_every": 20}))
 }
