@@ -92,6 +92,39 @@ pub(super) fn history_record(
     ))
 }
 
+/// The rows (block_index, block_id, fixed) of a job's `history_blocks`, in block order.
+pub(super) fn covered_blocks(
+    rows: Vec<(i64, String, bool)>,
+) -> Result<Vec<super::CoveredBlock>, StoreError> {
+    rows.into_iter()
+        .map(|(i, id, fixed)| {
+            Ok(super::CoveredBlock {
+                index: to_u32(i, "block_index")?,
+                id,
+                fixed,
+            })
+        })
+        .collect()
+}
+
+/// The frame at history step `at` from its rows (block_index, time, state), in block order.
+pub(super) fn frame(at: i64, rows: &[(i64, f64, Vec<u8>)]) -> Result<super::Frame, StoreError> {
+    let mut time = 0.0;
+    let mut blocks = Vec::with_capacity(rows.len());
+    for (index, t, state) in rows {
+        time = *t;
+        blocks.push((
+            to_u32(*index, "block_index")?,
+            history_record(at, *t, state)?,
+        ));
+    }
+    Ok(super::Frame {
+        step: to_u64(at, "step")?,
+        time,
+        blocks,
+    })
+}
+
 /// A stored job id.
 pub(super) fn parse_id(s: &str) -> Result<Uuid, StoreError> {
     Uuid::parse_str(s).map_err(|e| StoreError::Corrupt(format!("job id {s:?}: {e}")))

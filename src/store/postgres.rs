@@ -20,14 +20,14 @@
 //! Times are the database's (`now()`), so hosts' clocks do not matter.
 
 use super::convert::{
-    history_record, history_state_bytes, initial_columns, optional_triple, parse_id, parse_status,
-    summary_json, to_i64, to_u32, to_u64,
+    covered_blocks, frame, history_record, history_state_bytes, initial_columns, optional_triple,
+    parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
-    BlockFlag, CancelOutcome, ClaimedJob, CoveredBlock, EnergyQuery, Finish, Frame,
-    HistoryCoverage, HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress,
-    JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued,
-    SlideTransition, StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
+    BlockFlag, CancelOutcome, ClaimedJob, EnergyQuery, Finish, Frame, HistoryCoverage,
+    HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress, JobRecord, JobStatus,
+    JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued, SlideTransition,
+    StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
 };
 use slopedem_solver::result::{BlockResult, EnergyRecord, HistoryRecord};
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions, PgRow};
@@ -647,17 +647,10 @@ impl PgStore {
         .bind(key)
         .fetch_all(&self.pool)
         .await?;
-        let blocks = rows
-            .into_iter()
-            .map(|(i, id, fixed)| {
-                Ok(CoveredBlock {
-                    index: to_u32(i, "block_index")?,
-                    id,
-                    fixed,
-                })
-            })
-            .collect::<Result<_, StoreError>>()?;
-        Ok(Some(HistoryCoverage { all, blocks }))
+        Ok(Some(HistoryCoverage {
+            all,
+            blocks: covered_blocks(rows)?,
+        }))
     }
 
     async fn do_history_block(
@@ -730,20 +723,7 @@ impl PgStore {
         .bind(at)
         .fetch_all(&self.pool)
         .await?;
-        let mut time = 0.0;
-        let mut blocks = Vec::with_capacity(rows.len());
-        for (index, t, state) in &rows {
-            time = *t;
-            blocks.push((
-                to_u32(*index, "block_index")?,
-                history_record(at, *t, state)?,
-            ));
-        }
-        Ok(Some(Frame {
-            step: to_u64(at, "step")?,
-            time,
-            blocks,
-        }))
+        frame(at, &rows).map(Some)
     }
 
     async fn do_blocks(&self, id: Uuid) -> Result<Vec<BlockResult>, StoreError> {

@@ -9,14 +9,14 @@
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
 use super::convert::{
-    history_record, history_state_bytes, initial_columns, optional_triple, parse_id, parse_status,
-    summary_json, to_i64, to_u32, to_u64,
+    covered_blocks, frame, history_record, history_state_bytes, initial_columns, optional_triple,
+    parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
-    BlockFlag, CancelOutcome, ClaimedJob, CoveredBlock, Durability, EnergyQuery, Finish, Frame,
-    HistoryCoverage, HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress,
-    JobRecord, JobStatus, JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued,
-    SlideTransition, StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
+    BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, Frame, HistoryCoverage,
+    HistoryQuery, HistoryRow, JobCursor, JobFilter, JobPage, JobProgress, JobRecord, JobStatus,
+    JobStore, Lease, LeaseState, NewJob, ProgressBatch, Recovery, Requeued, SlideTransition,
+    StoreError, StoreFuture, Submitted, MAX_ATTEMPTS,
 };
 use slopedem_solver::result::{BlockResult, EnergyRecord, HistoryRecord};
 use sqlx::sqlite::{
@@ -639,17 +639,10 @@ impl SqliteStore {
         .bind(key)
         .fetch_all(&self.pool)
         .await?;
-        let blocks = rows
-            .into_iter()
-            .map(|(i, id, fixed)| {
-                Ok(CoveredBlock {
-                    index: to_u32(i, "block_index")?,
-                    id,
-                    fixed,
-                })
-            })
-            .collect::<Result<_, StoreError>>()?;
-        Ok(Some(HistoryCoverage { all, blocks }))
+        Ok(Some(HistoryCoverage {
+            all,
+            blocks: covered_blocks(rows)?,
+        }))
     }
 
     async fn do_history_block(
@@ -722,20 +715,7 @@ impl SqliteStore {
         .bind(at)
         .fetch_all(&self.pool)
         .await?;
-        let mut time = 0.0;
-        let mut blocks = Vec::with_capacity(rows.len());
-        for (index, t, state) in &rows {
-            time = *t;
-            blocks.push((
-                to_u32(*index, "block_index")?,
-                history_record(at, *t, state)?,
-            ));
-        }
-        Ok(Some(Frame {
-            step: to_u64(at, "step")?,
-            time,
-            blocks,
-        }))
+        frame(at, &rows).map(Some)
     }
 
     /// One text column of the row `sql` selects for job `id`.

@@ -3,6 +3,7 @@
 
 use super::physics::{incline, run_value};
 use serde_json::json;
+use slopedem_solver::dynamics::v3::{cross, dot};
 use slopedem_solver::result::{BlockResult, Outcome, ResultDoc};
 
 const G: f64 = 9.81;
@@ -511,21 +512,10 @@ fn a_soft_column_near_its_toppling_angle_is_warned_and_a_stiff_one_is_not() {
     }
 }
 
+/// The upward unit normal of a plane (the solver's convention, `slope::dip_normal`).
 fn up(dip: f64, dd: f64) -> [f64; 3] {
-    let (d, a) = (dip.to_radians(), dd.to_radians());
-    [a.sin() * d.sin(), a.cos() * d.sin(), d.cos()]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    let n = slopedem_solver::slope::dip_normal(dip, dd);
+    [n.x, n.y, n.z]
 }
 
 fn along(p: [f64; 3], s: f64, d: [f64; 3]) -> [f64; 3] {

@@ -26,6 +26,7 @@
 use super::harness::run_value;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
+use slopedem_solver::dynamics::v3::{cross, dot};
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -251,6 +252,24 @@ fn fos_control(l: f64) -> Value {
            "fos": {"tolerance": 0.005, "min": 0.5, "max": 3.0, "failure_displacement": 0.01 * l}})
 }
 
+/// Runs the factor-of-safety scene `v` and judges its factor against `exact`: right within 1%.
+fn fos_cell(case: &str, kn: f64, l: f64, v: &Value, exact: f64) -> anyhow::Result<Cell> {
+    let (r, wall) = run_value(v)?;
+    let f = r.fos.as_ref().map_or(f64::NAN, |f| f.factor);
+    let ok = ((f - exact) / exact).abs() < 0.01;
+    Ok(cell(
+        case,
+        kn,
+        l,
+        format!("F = {f:.3}"),
+        ok,
+        Some(f),
+        Some(exact),
+        &r,
+        wall,
+    ))
+}
+
 fn planar_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
     let (psi, phi, h) = (30f64.to_radians(), 20f64.to_radians(), l / 50.0);
     let w = RHO * G * l * l * h;
@@ -261,37 +280,13 @@ fn planar_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
     j["cohesion"] = json!(c);
     j["tensile_strength"] = json!(c);
     let v = on_base([l, l, h], 30.0, j, fos_control(l), 0);
-    let (r, wall) = run_value(&v)?;
-    let f = r.fos.as_ref().map_or(f64::NAN, |f| f.factor);
-    let ok = ((f - le) / le).abs() < 0.01;
-    Ok(cell(
-        "planar_fos",
-        kn,
-        l,
-        format!("F = {f:.3}"),
-        ok,
-        Some(f),
-        Some(le),
-        &r,
-        wall,
-    ))
+    fos_cell("planar_fos", kn, l, &v, le)
 }
 
+/// The upward unit normal of a plane (the solver's convention, `slope::dip_normal`).
 fn up(dip_deg: f64, dip_direction_deg: f64) -> [f64; 3] {
-    let (d, a) = (dip_deg.to_radians(), dip_direction_deg.to_radians());
-    [a.sin() * d.sin(), a.cos() * d.sin(), d.cos()]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    let n = slopedem_solver::slope::dip_normal(dip_deg, dip_direction_deg);
+    [n.x, n.y, n.z]
 }
 
 fn unit(a: [f64; 3]) -> [f64; 3] {
@@ -417,20 +412,7 @@ fn wedge_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
     });
     let (ca, cb) = hoek_bray(pa, pb);
     let le = (ca + cb) * phi.to_radians().tan();
-    let (r, wall) = run_value(&v)?;
-    let f = r.fos.as_ref().map_or(f64::NAN, |f| f.factor);
-    let ok = ((f - le) / le).abs() < 0.01;
-    Ok(cell(
-        "wedge_fos",
-        kn,
-        l,
-        format!("F = {f:.3}"),
-        ok,
-        Some(f),
-        Some(le),
-        &r,
-        wall,
-    ))
+    fos_cell("wedge_fos", kn, l, &v, le)
 }
 
 fn stack_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
@@ -493,20 +475,7 @@ fn hanging_fos(kn: f64, l: f64) -> anyhow::Result<Cell> {
         ],
         "control": fos_control(l),
     });
-    let (r, wall) = run_value(&v)?;
-    let f = r.fos.as_ref().map_or(f64::NAN, |f| f.factor);
-    let ok = ((f - exact) / exact).abs() < 0.01;
-    Ok(cell(
-        "hanging_fos",
-        kn,
-        l,
-        format!("F = {f:.3}"),
-        ok,
-        Some(f),
-        Some(exact),
-        &r,
-        wall,
-    ))
+    fos_cell("hanging_fos", kn, l, &v, exact)
 }
 
 /// One case: its cell at (kn, size).
