@@ -152,8 +152,9 @@ pub(super) fn to_u32(v: i64, what: &str) -> Result<u32, StoreError> {
 
 /// The six optional start columns of a stored block (idx..irz) from its result: the
 /// equilibrium start's displacement and rotation, or six NULLs for a run started at rest.
-pub(super) fn initial_columns(b: &slopedem_solver::result::BlockResult) -> [Option<f64>; 6] {
+pub(super) fn initial_columns(b: &slopedem_solver::result::BlockResult) -> [Option<f64>; 12] {
     let (d, r) = (b.initial_displacement, b.initial_rotation);
+    let e = b.strain;
     [
         d.map(|v| v[0]),
         d.map(|v| v[1]),
@@ -161,7 +162,18 @@ pub(super) fn initial_columns(b: &slopedem_solver::result::BlockResult) -> [Opti
         r.map(|v| v[0]),
         r.map(|v| v[1]),
         r.map(|v| v[2]),
+        e.map(|v| v[0]),
+        e.map(|v| v[1]),
+        e.map(|v| v[2]),
+        e.map(|v| v[3]),
+        e.map(|v| v[4]),
+        e.map(|v| v[5]),
     ]
+}
+
+/// The optional strain columns (exx, eyy, ezz, eyz, exz, exy) read back as one strain.
+pub(super) fn optional_strain(c: [Option<f64>; 6]) -> Option<[f64; 6]> {
+    Some([c[0]?, c[1]?, c[2]?, c[3]?, c[4]?, c[5]?])
 }
 
 /// Three optional columns read back as one optional vector (present only when all are).

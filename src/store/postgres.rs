@@ -20,8 +20,8 @@
 //! Times are the database's (`now()`), so hosts' clocks do not matter.
 
 use super::convert::{
-    covered_blocks, frame, history_record, history_state_bytes, initial_columns, optional_triple,
-    parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
+    covered_blocks, frame, history_record, history_state_bytes, initial_columns, optional_strain,
+    optional_triple, parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, EnergyQuery, Finish, Frame, HistoryCoverage,
@@ -729,7 +729,7 @@ impl PgStore {
     async fn do_blocks(&self, id: Uuid) -> Result<Vec<BlockResult>, StoreError> {
         let rows = sqlx::query(
             "SELECT block_id, fixed, sliding, first_sliding_step, dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, \
-             idx, idy, idz, irx, iry, irz FROM blocks WHERE job = (SELECT seq FROM jobs WHERE id = $1::uuid) ORDER BY block_index",
+             idx, idy, idz, irx, iry, irz, exx, eyy, ezz, eyz, exz, exy FROM blocks WHERE job = (SELECT seq FROM jobs WHERE id = $1::uuid) ORDER BY block_index",
         )
         .bind(id.to_string())
         .fetch_all(&self.pool)
@@ -756,6 +756,14 @@ impl PgStore {
                     angular_velocity: v("wx", "wy", "wz")?,
                     initial_displacement: o("idx", "idy", "idz")?,
                     initial_rotation: o("irx", "iry", "irz")?,
+                    strain: optional_strain([
+                        r.try_get("exx")?,
+                        r.try_get("eyy")?,
+                        r.try_get("ezz")?,
+                        r.try_get("eyz")?,
+                        r.try_get("exz")?,
+                        r.try_get("exy")?,
+                    ]),
                 })
             })
             .collect()
@@ -1176,7 +1184,7 @@ async fn insert_blocks(tx: &mut Tx, key: i64, blocks: &[BlockResult]) -> Result<
         let mut sliding = Vec::with_capacity(chunk.len());
         let mut first = Vec::with_capacity(chunk.len());
         let mut cols: [Vec<f64>; 12] = std::array::from_fn(|_| Vec::with_capacity(chunk.len()));
-        let mut start: [Vec<Option<f64>>; 6] =
+        let mut start: [Vec<Option<f64>>; 12] =
             std::array::from_fn(|_| Vec::with_capacity(chunk.len()));
         for (i, b) in chunk.iter().enumerate() {
             index.push(
@@ -1206,11 +1214,13 @@ async fn insert_blocks(tx: &mut Tx, key: i64, blocks: &[BlockResult]) -> Result<
         }
         let mut q = sqlx::query(
             "INSERT INTO blocks (job, block_index, block_id, fixed, sliding, first_sliding_step, \
-             dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, idx, idy, idz, irx, iry, irz) \
+             dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, idx, idy, idz, irx, iry, irz, \
+             exx, eyy, ezz, eyz, exz, exy) \
              SELECT $1, * FROM UNNEST($2::int8[], $3::text[], $4::bool[], $5::bool[], $6::int8[], \
              $7::float8[], $8::float8[], $9::float8[], $10::float8[], $11::float8[], $12::float8[], \
              $13::float8[], $14::float8[], $15::float8[], $16::float8[], $17::float8[], $18::float8[], \
-             $19::float8[], $20::float8[], $21::float8[], $22::float8[], $23::float8[], $24::float8[])",
+             $19::float8[], $20::float8[], $21::float8[], $22::float8[], $23::float8[], $24::float8[], \
+             $25::float8[], $26::float8[], $27::float8[], $28::float8[], $29::float8[], $30::float8[])",
         )
         .bind(key)
         .bind(index)

@@ -9,8 +9,8 @@
 //! instead of failing on a lock upgrade. Job claims are one `UPDATE … RETURNING`.
 
 use super::convert::{
-    covered_blocks, frame, history_record, history_state_bytes, initial_columns, optional_triple,
-    parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
+    covered_blocks, frame, history_record, history_state_bytes, initial_columns, optional_strain,
+    optional_triple, parse_id, parse_status, summary_json, to_i64, to_u32, to_u64,
 };
 use super::{
     BlockFlag, CancelOutcome, ClaimedJob, Durability, EnergyQuery, Finish, Frame, HistoryCoverage,
@@ -492,7 +492,7 @@ impl SqliteStore {
     async fn do_blocks(&self, id: Uuid) -> Result<Vec<BlockResult>, StoreError> {
         let rows = sqlx::query(
             "SELECT block_id, fixed, sliding, first_sliding_step, dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, \
-             idx, idy, idz, irx, iry, irz FROM blocks WHERE job = (SELECT seq FROM jobs WHERE id = ?1) ORDER BY block_index",
+             idx, idy, idz, irx, iry, irz, exx, eyy, ezz, eyz, exz, exy FROM blocks WHERE job = (SELECT seq FROM jobs WHERE id = ?1) ORDER BY block_index",
         )
         .bind(id.to_string())
         .fetch_all(&self.pool)
@@ -519,6 +519,14 @@ impl SqliteStore {
                     angular_velocity: v("wx", "wy", "wz")?,
                     initial_displacement: o("idx", "idy", "idz")?,
                     initial_rotation: o("irx", "iry", "irz")?,
+                    strain: optional_strain([
+                        r.try_get("exx")?,
+                        r.try_get("eyy")?,
+                        r.try_get("ezz")?,
+                        r.try_get("eyz")?,
+                        r.try_get("exz")?,
+                        r.try_get("exy")?,
+                    ]),
                 })
             })
             .collect()
@@ -1073,8 +1081,10 @@ async fn insert_blocks(tx: &mut Tx, key: i64, blocks: &[BlockResult]) -> Result<
             .transpose()?;
         let mut q = sqlx::query(
             "INSERT INTO blocks (job, block_index, block_id, fixed, sliding, first_sliding_step, \
-             dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, idx, idy, idz, irx, iry, irz) \
-             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+             dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz, idx, idy, idz, irx, iry, irz, \
+             exx, eyy, ezz, eyz, exz, exy) \
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, \
+             ?, ?, ?, ?, ?, ?)",
         )
         .bind(key)
         .bind(index)

@@ -1,6 +1,7 @@
 //! One integration-test binary (each tests/*.rs would link its own), with a module per area.
 
 mod accuracy;
+mod deformable;
 mod earthquake;
 mod fos;
 mod history;

@@ -28,6 +28,7 @@ pub fn grid_scene(nx: usize, ny: usize, nz: usize, steps: u64) -> Scene {
         polyhedron: None,
         velocity: None,
         angular_velocity: None,
+        deformable: None,
     });
     for k in 0..nz {
         for j in 0..ny {
@@ -44,6 +45,7 @@ pub fn grid_scene(nx: usize, ny: usize, nz: usize, steps: u64) -> Scene {
                     polyhedron: None,
                     velocity: None,
                     angular_velocity: None,
+                    deformable: None,
                 });
             }
         }

@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod accuracy;
+pub mod deformable;
 pub mod floor;
 pub mod grid;
 pub mod harness;
@@ -24,6 +25,18 @@ pub enum BenchCommand {
     Accuracy(AccuracyArgs),
     /// Stiff and extreme scenes, measured stability limit (issue 4): writes docs/stability.md.
     Stability(StabilityArgs),
+    /// Deformable blocks (issue 18): the checks of docs/deformable.md; writes
+    /// docs/deformable-wave.svg and the generated tables of docs/deformable.md and
+    /// docs/stability.md.
+    Deformable(DeformableArgs),
+}
+
+/// `slopedem bench deformable` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DeformableArgs {
+    /// Directory of deformable.md, stability.md and deformable-wave.svg.
+    #[arg(long, default_value = "docs")]
+    pub out_dir: std::path::PathBuf,
 }
 
 /// `slopedem bench slope` arguments.
@@ -120,6 +133,7 @@ pub fn main(which: &BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Slope(s) => slope::bench_slope(s),
         BenchCommand::Accuracy(a) => accuracy::bench_accuracy(a),
         BenchCommand::Stability(a) => stability::bench_stability(a),
+        BenchCommand::Deformable(a) => deformable::bench_deformable(&a.out_dir),
     }
 }
 

@@ -5,8 +5,9 @@
 //! ([`crate::analysis::kinematics`]) both read it, so a run cuts and searches once.
 
 use crate::contact::{find_contacts, ContactFace};
+use crate::deformable::DeformableBox;
 use crate::geometry::ConvexPolyhedron;
-use crate::scene::{block_polyhedron, BlockSpec, PairSpec, Scene, SceneError};
+use crate::scene::{block_polyhedron, box_rotation, BlockSpec, PairSpec, Scene, SceneError};
 use crate::slope::SlopeAssembly;
 use rayon::prelude::*;
 use std::borrow::Cow;
@@ -38,6 +39,8 @@ pub struct Assembly {
     pub slope: Option<SlopeAssembly>,
     /// Warnings found while assembling (slope generation).
     pub warnings: Vec<String>,
+    /// The deformable blocks (`blocks[].deformable`), by block index.
+    pub deformable: HashMap<usize, DeformableBox>,
 }
 
 /// Assembles a validated scene: its explicit blocks, or the blocks its slope form cuts. The
@@ -76,6 +79,7 @@ pub fn from_blocks(scene: &Scene, specs: Cow<'_, [BlockSpec]>) -> Result<Assembl
         .map(|b| scene.materials[&b.material].density)
         .collect();
     let motion = initial_motion(&specs);
+    let deformable = deformable_boxes(&specs)?;
     let ids = block_ids(specs);
     crate::memory::memtrace("polyhedra built");
     let contacts = find_contacts(
@@ -97,7 +101,29 @@ pub fn from_blocks(scene: &Scene, specs: Cow<'_, [BlockSpec]>) -> Result<Assembl
         joints,
         slope: None,
         warnings: Vec::new(),
+        deformable,
     })
+}
+
+/// The deformable blocks of a block list, by block index.
+fn deformable_boxes(specs: &[BlockSpec]) -> Result<HashMap<usize, DeformableBox>, SceneError> {
+    let mut out = HashMap::new();
+    for (i, b) in specs.iter().enumerate() {
+        let (Some(spec), Some(bx)) = (b.deformable, &b.box_) else {
+            continue;
+        };
+        let q = box_rotation(&format!("blocks[{i}].box"), bx)?;
+        let q = q.quaternion();
+        out.insert(
+            i,
+            DeformableBox {
+                size: bx.size,
+                rotation: [q.w, q.i, q.j, q.k],
+                spec,
+            },
+        );
+    }
+    Ok(out)
 }
 
 /// Initial motion of the few blocks that have one, by block index.

@@ -18,6 +18,7 @@ pub mod analysis;
 pub mod assembly;
 pub mod budget;
 pub mod contact;
+pub mod deformable;
 pub mod dynamics;
 pub mod finite;
 pub mod geometry;

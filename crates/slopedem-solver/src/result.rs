@@ -122,6 +122,10 @@ pub struct BlockResult {
     /// orientation; present with `initial_displacement`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_rotation: Option<[f64; 3]>,
+    /// Mean strain of a deformable block (contract 1.1 §7), world frame, [exx, eyy, ezz, eyz,
+    /// exz, exy] (tensor components; positive in extension); absent for a rigid block.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strain: Option<[f64; 6]>,
 }
 
 /// How the initial state was found (contract 1.1 §1, `control.initial: "equilibrium"`).
@@ -478,6 +482,7 @@ impl BlockResult {
             .chain(&self.angular_velocity)
             .chain(self.initial_displacement.iter().flatten())
             .chain(self.initial_rotation.iter().flatten())
+            .chain(self.strain.iter().flatten())
             .all(|x| x.is_finite())
     }
 }

@@ -85,6 +85,9 @@ pub fn prepare_observed(
 ) -> Result<Prepared, RunError> {
     use crate::interrupt::check;
     let t0 = Instant::now();
+    // Resolved while the block list is still there (a deformable block changes the default),
+    // since assembling takes it out of the scene.
+    scene.control.initial = Some(scene.initial());
     let assembly = crate::assembly::assemble(&mut scene);
     check(0)?;
     let assembly = assembly?;
@@ -336,11 +339,15 @@ impl Recorder {
         for (i, (&s, &ek)) in b.sliding[..b.n_free].iter().zip(&b.kinetic).enumerate() {
             if s {
                 sliding_ek += ek;
-                count += 1;
+                count += u32::from(built.model_index[built.scene_of(i)] == i);
             }
             if s != self.flags[i] {
                 self.flags[i] = s;
                 let scene_idx = built.scene_of(i);
+                if built.model_index[scene_idx] != i {
+                    // A deformable block's other points share its centroid point's flag.
+                    continue;
+                }
                 if s && self.first_sliding[scene_idx].is_none() {
                     self.first_sliding[scene_idx] = Some(n);
                 }
@@ -520,6 +527,7 @@ fn block_results(run: &Run, warnings: &mut Vec<String>) -> Vec<BlockResult> {
                 angular_velocity: [0.0; 3],
                 initial_displacement: built.start.as_ref().map(|_| [0.0; 3]),
                 initial_rotation: built.start.as_ref().map(|_| [0.0; 3]),
+                strain: None,
             });
             continue;
         }
@@ -529,9 +537,18 @@ fn block_results(run: &Run, warnings: &mut Vec<String>) -> Vec<BlockResult> {
         let rotation = finite_or_zero(p.rotation, &mut bad);
         let velocity = finite_or_zero(p.velocity, &mut bad);
         let angular_velocity = finite_or_zero(p.angular_velocity, &mut bad);
+        let strain = built.model.deformable.of_scene(s).map(|blk| {
+            let e = blk.strain(b);
+            if e.iter().all(|x| x.is_finite()) {
+                e
+            } else {
+                bad = true;
+                [0.0; 6]
+            }
+        });
         if bad {
             warnings.push(format!(
-                "block \"{id}\": its state became non-finite; its displacement, rotation and velocities are reported as zeros"
+                "block \"{id}\": its state became non-finite; its displacement, rotation, velocities (and strain) are reported as zeros"
             ));
         }
         blocks.push(BlockResult {
@@ -545,6 +562,7 @@ fn block_results(run: &Run, warnings: &mut Vec<String>) -> Vec<BlockResult> {
             angular_velocity,
             initial_displacement: built.start.as_ref().map(|st| st.displacement[mi]),
             initial_rotation: built.start.as_ref().map(|st| st.rotation[mi]),
+            strain,
         });
     }
     blocks
@@ -561,7 +579,7 @@ fn joint_reports(scene: &Scene, built: &Built) -> BTreeMap<String, JointReport> 
             JointReport {
                 kn: law.kn,
                 ks: law.ks,
-                pi1: law.pi1,
+                pi1: built.deformable_pi1[j].or(law.pi1),
                 friction_deg: spec.friction_deg,
                 cohesion: spec.cohesion,
                 tensile_strength: spec.tensile_strength,

@@ -554,6 +554,15 @@ fn mechanism(shown: &Built, reference: &[[f64; 3]], failure_displacement: f64) -
     let m = &shown.model;
     (0..m.blocks.n_free)
         .filter(|&i| m.blocks.sliding[i] || displacement(m, reference, i) > failure_displacement)
-        .map(|i| shown.ids[shown.scene_of(i)].clone())
+        .map(|i| shown.scene_of(i))
+        // A deformable block's points are consecutive: one name per block.
+        .fold(Vec::new(), |mut v: Vec<usize>, s| {
+            if v.last() != Some(&s) {
+                v.push(s);
+            }
+            v
+        })
+        .into_iter()
+        .map(|s| shown.ids[s].clone())
         .collect()
 }

@@ -172,6 +172,22 @@ pub(crate) fn pose(built: &Built, s: usize, v: Velocities) -> Pose {
     }
     let b = &built.model.blocks;
     let mi = built.model_index[s];
+    if let Some(blk) = built.model.deformable.of_scene(s) {
+        // Its centroid point, and the best-fit rotation and spin of its 25 points.
+        let vel = |i: usize| match v {
+            Velocities::Synchronised => b.vel[i],
+            Velocities::AtLookedStep { first: true } => b.vel_prev[i],
+            Velocities::AtLookedStep { first: false } => {
+                v3::scale(v3::add(b.vel[i], b.vel_prev[i]), 0.5)
+            }
+        };
+        return Pose {
+            displacement: v3::sub(b.pos[mi], b.pos0[mi]),
+            rotation: blk.rotation(),
+            velocity: vel(mi),
+            angular_velocity: blk.spin(b, vel),
+        };
+    }
     let rotation = match &built.start {
         Some(start) => start.rotation_from_start(mi, b.quat[mi]),
         None => v3::q_to_rotation_vector(v3::qmul(b.quat[mi], v3::q_conj(b.quat0[mi]))),

@@ -3,6 +3,7 @@
 //! (convex clipping in the common plane), and the lumped points placed on it ([`lumped`]).
 
 pub mod lumped;
+pub mod overlap;
 pub mod support;
 
 use crate::geometry::{ConvexPolyhedron, Vec3};
@@ -296,7 +297,7 @@ impl Grid {
     }
 }
 
-type P2 = nalgebra::Vector2<f64>;
+pub(super) type P2 = nalgebra::Vector2<f64>;
 
 fn cross2(a: &P2, b: &P2) -> f64 {
     a.x * b.y - a.y * b.x
@@ -465,7 +466,7 @@ fn face_pair(
 /// Sutherland–Hodgman: replaces convex `cur` by its part inside convex `clip` (both
 /// counter-clockwise; empty if less than a triangle is left). Points within `eps` of a clip
 /// edge count as inside. `next` is a scratch buffer.
-fn clip_convex(cur: &mut Vec<P2>, clip: &[P2], next: &mut Vec<P2>, eps: f64) {
+pub(super) fn clip_convex(cur: &mut Vec<P2>, clip: &[P2], next: &mut Vec<P2>, eps: f64) {
     for k in 0..clip.len() {
         let a = clip[k];
         let e = clip[(k + 1) % clip.len()] - a;

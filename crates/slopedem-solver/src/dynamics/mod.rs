@@ -16,6 +16,7 @@
 //! then integrating). Nothing is searched, hashed or allocated inside a step.
 
 mod damping;
+pub mod deformable;
 pub mod equilibrium;
 mod integrate;
 mod kernel;

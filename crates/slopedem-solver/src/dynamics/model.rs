@@ -209,6 +209,8 @@ pub struct Model {
     pub mass_damping: Vec<super::damping::DampingMatrices>,
     /// Loads besides gravity (water, seismic coefficient, point loads, bolts).
     pub loads: super::loads::Loads,
+    /// Deformable blocks (empty for a rigid scene).
+    pub deformable: super::deformable::Deformables,
 }
 
 impl Model {

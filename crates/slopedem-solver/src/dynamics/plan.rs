@@ -24,6 +24,9 @@ pub struct StepPlan {
     pub water: bool,
     /// Point loads and bolts (`loads.forces`, `loads.bolts`; the anchor pass and its term).
     pub anchors: bool,
+    /// Deformable blocks' internal springs (`blocks[].deformable`; the internal pass and its
+    /// term, `deformable.rs`).
+    pub deformable: bool,
 }
 
 /// When a lumped point loses its peak cohesion and tensile strength for good.
@@ -52,6 +55,8 @@ impl StepPlan {
             strength_loss: StrengthLoss::SlipOrOpen,
             water: true,
             anchors: true,
+            // Only a model that has deformable blocks can run their pass.
+            deformable: false,
         }
     }
 
@@ -80,6 +85,9 @@ impl StepPlan {
         }
         if !self.anchors {
             v.push("point loads and bolts (no loads.forces or loads.bolts)".into());
+        }
+        if !self.deformable {
+            v.push("internal springs of deformable blocks (no block is deformable)".into());
         }
         v
     }

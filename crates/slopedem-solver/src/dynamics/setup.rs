@@ -4,12 +4,15 @@
 //! are all built here, once.
 
 use super::damping::DampingMatrices;
+use super::deformable::setup::{deformable_block, point_contacts, push_point, PointContact};
+use super::deformable::Deformables;
 use super::loads::{build_loads, BoltSites, LoadSite};
 use super::model::{BlockState, Contacts, LumpedPoints, Model, LANES};
 use super::plan::{StepPlan, StrengthLoss};
 use super::v3;
 use crate::assembly::{release_freed_memory, Assembly, Motion};
 use crate::contact::{lumped::lumped_points, ContactFace, LpRule};
+use crate::deformable::{DeformableBox, POINTS};
 use crate::geometry::{MassProperties, Vec3};
 use crate::joint::JointLaw;
 use crate::scene::{Scene, SceneError};
@@ -52,6 +55,9 @@ pub struct Built {
     pub order: Vec<usize>,
     /// The equilibrium start, when the run starts from one ([`super::start`]).
     pub start: Option<super::start::Start>,
+    /// Per joint, the mean effective π1 = E/(L·Kn) of its contacts with deformable blocks
+    /// (contract 1.1 §7), when it has any.
+    pub deformable_pi1: Vec<Option<f64>>,
 }
 
 /// Builds the model of an assembled scene: mass properties, the block order (free blocks
@@ -76,17 +82,34 @@ pub fn build_model(
         joints: mut face_joints,
         slope,
         mut warnings,
+        deformable,
     } = assembly;
     // After the search, so that the search's own buffers and the mass properties are never
     // resident together.
     let props: Vec<MassProperties> = polyhedra.par_iter().map(|p| p.mass_properties()).collect();
     let bolt_sites = BoltSites::find(scene, &polyhedra, &ids)?;
+    if let Some((k, s)) = bolt_sites
+        .blocks()
+        .iter()
+        .enumerate()
+        .find_map(|(k, ends)| {
+            ends.iter()
+                .find(|s| deformable.contains_key(s))
+                .map(|&s| (k, s))
+        })
+    {
+        return Err(SceneError::invalid(
+            format!("loads.bolts[{k}]"),
+            format!("an end lies in deformable block \"{}\": bolts in deformable blocks are not modelled yet", ids[s]),
+        ));
+    }
     drop(polyhedra);
     release_freed_memory();
     crate::memory::memtrace("polyhedra dropped");
 
-    let order = ModelOrder::new(&fixed);
-    let blocks = block_states(&order, &props, &density, &fixed, &motion);
+    let order = ModelOrder::new(&fixed, &deformable);
+    let (blocks, deformables) =
+        block_states(&order, &props, &density, &fixed, &motion, &deformable);
     support_warnings(
         &faces,
         &face_joints,
@@ -97,7 +120,7 @@ pub fn build_model(
         scene,
         &mut warnings,
     );
-    let length_scale = length_scale(&order, &props);
+    let length_scale = length_scale(&fixed, &props);
     drop(props);
 
     sort_for_locality(&mut faces, &mut face_joints, &order.model_index);
@@ -111,7 +134,8 @@ pub fn build_model(
         &blocks,
         &order.model_index,
         &density,
-    );
+        (&deformables, &ids),
+    )?;
     crate::memory::memtrace("lumped points built, faces released");
     let LpBuilder {
         mut contacts,
@@ -120,6 +144,7 @@ pub fn build_model(
         joint_laws,
         any_strength,
         water,
+        deformable_pi1,
         ..
     } = lp;
     let nc = contacts.a.len();
@@ -169,6 +194,7 @@ pub fn build_model(
         strength_loss: StrengthLoss::SlipOrOpen,
         water: loads.has_water(),
         anchors: loads.has_anchors(),
+        deformable: !deformables.is_empty(),
     };
     let joint_laws = joint_laws
         .into_iter()
@@ -185,6 +211,7 @@ pub fn build_model(
             gravity: scene.gravity,
             mass_damping: Vec::new(),
             loads,
+            deformable: deformables,
         },
         plan,
         ids,
@@ -199,6 +226,10 @@ pub fn build_model(
         order: order.order,
         generated: slope.map(|s| s.generated),
         start: None,
+        deformable_pi1: deformable_pi1
+            .into_iter()
+            .map(|(sum, n)| (n > 0).then(|| sum / n as f64))
+            .collect(),
     };
     super::loads::install_bolts(&mut built.model);
     if let Some(dt) = mass_damping_dt {
@@ -207,25 +238,35 @@ pub fn build_model(
     Ok(built)
 }
 
-/// The model's block order: free blocks first, each group in scene order.
+/// The model's block order: free blocks first, each group in scene order. A deformable block
+/// is its 25 points ([`POINTS`]), at consecutive model indices, its centroid first.
 struct ModelOrder {
     /// Scene index of each model index.
     order: Vec<usize>,
-    /// Model index of each scene index.
+    /// Model index of each scene index (a deformable block's centroid point).
     model_index: Vec<usize>,
-    /// Free blocks.
+    /// Free bodies.
     n_free: usize,
 }
 
 impl ModelOrder {
-    fn new(fixed: &[bool]) -> ModelOrder {
+    fn new(fixed: &[bool], deformable: &HashMap<usize, DeformableBox>) -> ModelOrder {
         let n = fixed.len();
-        let mut order: Vec<usize> = (0..n).filter(|&i| !fixed[i]).collect();
-        let n_free = order.len();
-        order.extend((0..n).filter(|&i| fixed[i]));
+        let mut order = Vec::with_capacity(n + (POINTS - 1) * deformable.len());
         let mut model_index = vec![0usize; n];
-        for (m, &s) in order.iter().enumerate() {
-            model_index[s] = m;
+        for s in (0..n).filter(|&i| !fixed[i]) {
+            model_index[s] = order.len();
+            let bodies = if deformable.contains_key(&s) {
+                POINTS
+            } else {
+                1
+            };
+            order.extend(std::iter::repeat_n(s, bodies));
+        }
+        let n_free = order.len();
+        for s in (0..n).filter(|&i| fixed[i]) {
+            model_index[s] = order.len();
+            order.push(s);
         }
         ModelOrder {
             order,
@@ -236,21 +277,40 @@ impl ModelOrder {
 }
 
 /// Mass, inertia in the principal frame, position and initial motion of every block, in
-/// model order.
+/// model order, and the deformable blocks' 25-point systems.
 fn block_states(
     order: &ModelOrder,
     props: &[MassProperties],
     density: &[f64],
     fixed: &[bool],
     motion: &HashMap<usize, Motion>,
-) -> BlockState {
+    deformable: &HashMap<usize, DeformableBox>,
+) -> (BlockState, Deformables) {
     let n_free = order.n_free;
     let mut blocks = BlockState {
         n_free,
         ..Default::default()
     };
-    for &s in &order.order {
+    let mut deformables = Deformables::default();
+    for (mi, &s) in order.order.iter().enumerate() {
         let p = &props[s];
+        if let Some(d) = deformable.get(&s) {
+            let k = mi - order.model_index[s];
+            if k == 0 {
+                let c = [p.centroid.x, p.centroid.y, p.centroid.z];
+                deformables
+                    .blocks
+                    .push(deformable_block(s, mi, d, density[s], c));
+            }
+            let blk = deformables.blocks.last().expect("pushed at its centroid");
+            push_point(
+                &mut blocks,
+                blk,
+                k,
+                motion.get(&s).copied().unwrap_or_default(),
+            );
+            continue;
+        }
         let rho = density[s];
         let m = rho * p.volume;
         let c = p.centroid;
@@ -286,14 +346,19 @@ fn block_states(
     blocks.ang_mom_prev = vec![[0.0; 3]; n_free];
     blocks.kinetic = vec![0.0; n_free];
     blocks.sliding = vec![false; n_free];
-    blocks
+    if !deformables.is_empty() {
+        deformables.force = vec![[0.0; 3]; n_free];
+        deformables.energy = vec![0.0; deformables.blocks.len()];
+    }
+    (blocks, deformables)
 }
 
 /// A length scale of the blocks: the cube root of the mean free-block volume, m (1 without
 /// free blocks).
-fn length_scale(order: &ModelOrder, props: &[MassProperties]) -> f64 {
-    let n_free = order.n_free;
-    let free_vol: f64 = order.order[..n_free].iter().map(|&s| props[s].volume).sum();
+fn length_scale(fixed: &[bool], props: &[MassProperties]) -> f64 {
+    let free = || props.iter().zip(fixed).filter(|(_, &f)| !f);
+    let n_free = free().count();
+    let free_vol: f64 = free().map(|(p, _)| p.volume).sum();
     if n_free > 0 {
         (free_vol / n_free as f64).cbrt()
     } else {
@@ -356,6 +421,8 @@ struct LpBuilder {
     phreatic: Option<crate::loads::JointWater>,
     /// (contact, U = ∫u dA, Q = ∫u·(p − x_a) dA) of every wet contact, in contact order.
     water: Vec<(u32, f64, [f64; 3])>,
+    /// Per joint, the sum and count of its deformable contacts' effective π1.
+    deformable_pi1: Vec<(f64, usize)>,
 }
 
 impl LpBuilder {
@@ -389,6 +456,7 @@ impl LpBuilder {
             zc,
             phreatic: crate::loads::JointWater::of(scene),
             water: Vec::new(),
+            deformable_pi1: vec![(0.0, 0); n_joints],
         }
     }
 
@@ -404,7 +472,8 @@ impl LpBuilder {
         blocks: &BlockState,
         model_index: &[usize],
         density: &[f64],
-    ) {
+        (deformables, ids): (&Deformables, &[String]),
+    ) -> Result<(), SceneError> {
         let mut consumed = 0usize;
         while let (Some(f), Some(j)) = (faces.pop(), joints.pop()) {
             consumed += 1;
@@ -425,6 +494,16 @@ impl LpBuilder {
             self.joint_contacts[j as usize] += 1;
             self.any_strength |= law.cohesion > 0.0 || law.tensile_strength > 0.0;
             let (ma, mb) = (model_index[f.a], model_index[f.b]);
+            let sides = [deformables.of_scene(f.a), deformables.of_scene(f.b)];
+            if sides.iter().any(Option::is_some) {
+                let tol = scene.contacts.tolerance;
+                for pc in point_contacts(&f, sides, (ma, mb), &law, tol, &blocks.pos, ids)? {
+                    self.push_point_contact(&pc, j, &law, blocks);
+                    let acc = &mut self.deformable_pi1[j as usize];
+                    *acc = (acc.0 + pc.pi1, acc.1 + 1);
+                }
+                continue;
+            }
             if let Some(w) = &self.phreatic {
                 let (u, q) = w.resultant(j, &f.polygon, Vec3::from(blocks.pos[ma]));
                 if u > 0.0 {
@@ -435,6 +514,47 @@ impl LpBuilder {
             let m_eff = reduced_mass(blocks, ma, mb);
             self.push_lps(scene, &f, &law, ma, m_eff, blocks);
         }
+        Ok(())
+    }
+
+    /// One lumped point of a deformable block's face as a contact of its own (see
+    /// [`super::deformable`]), padded to a lane group.
+    fn push_point_contact(
+        &mut self,
+        pc: &PointContact,
+        j: u32,
+        law: &JointLaw,
+        blocks: &BlockState,
+    ) {
+        let c = &mut self.contacts;
+        c.a.push(pc.a as u32);
+        c.b.push(pc.b as u32);
+        c.normal.push(pc.normal);
+        c.arm_b.push(pc.arm_b);
+        c.kn.push(pc.kn);
+        c.ks.push(pc.ks);
+        c.tan_phi.push(law.tan_phi);
+        c.roundoff_gap.push(roundoff_gap(
+            blocks.pos[pc.a],
+            blocks.pos[pc.b],
+            pc.arm_b,
+            pc.area,
+        ));
+        c.joint.push(j);
+        let m_eff = reduced_mass(blocks, pc.a, pc.b);
+        let lps = &mut self.lps;
+        lps.push(pc.arm, pc.area);
+        if self.strength {
+            lps.cohesion.push(law.cohesion * pc.area);
+            lps.tension.push(law.tensile_strength * pc.area);
+        }
+        if self.zc > 0.0 {
+            let (kn, ks) = (pc.kn * pc.area, pc.ks * pc.area);
+            lps.cn.push(2.0 * self.zc * (m_eff * kn).sqrt());
+            lps.cs.push(2.0 * self.zc * (m_eff * ks).sqrt());
+        }
+        lps.n_real += 1;
+        self.pad_lanes();
     }
 
     /// The contact of face `f` between model blocks `ma` and `mb`; `tolerance` is
@@ -504,13 +624,19 @@ impl LpBuilder {
             }
             lps.n_real += 1;
         }
+        self.pad_lanes();
+    }
+
+    /// Pads the last contact's LPs to whole lane groups with inert points and closes its range.
+    fn pad_lanes(&mut self) {
+        let lps = &mut self.lps;
         while !lps.len().is_multiple_of(LANES) {
             lps.push([0.0; 3], 0.0);
-            if strength {
+            if self.strength {
                 lps.cohesion.push(0.0);
                 lps.tension.push(0.0);
             }
-            if zc > 0.0 {
+            if self.zc > 0.0 {
                 lps.cn.push(0.0);
                 lps.cs.push(0.0);
             }
@@ -648,17 +774,30 @@ impl Built {
                 }
             }
         }
+        // A deformable block's points are damped in proportion to their masses,
+        // c_i = (m_i/M)·2ζ·sqrt(M)·K^½, K the block on its contacts in series with its own
+        // stiffness: the rigid block's damping when the rock is stiff, and never far above
+        // critical for the block's own first mode when the joints are stiffer than the rock.
+        let kblock: Vec<Matrix3<f64>> = m
+            .deformable
+            .blocks
+            .iter()
+            .map(|blk| {
+                let kc: Matrix3<f64> = blk.range().map(|s| kt[s]).sum();
+                super::deformable::setup::in_series(&kc, &blk.body_stiffness())
+            })
+            .collect();
         let mats = (0..n_free)
             .map(|s| {
-                DampingMatrices::new(
-                    m.blocks.mass[s],
-                    &set_up_inertia(&m.blocks, s),
-                    &kt[s],
-                    &kr[s],
-                    zeta,
-                    dt,
-                )
-                .map_err(|e| {
+                let owner = m.deformable.owner_of(s).map(|blk| {
+                    let k = m.deformable.blocks.partition_point(|b| b.first < blk.first);
+                    kblock[k] * (m.blocks.mass[s] / blk.points.total_mass())
+                });
+                let (inertia, kt, kr) = match owner {
+                    Some(k) => (Matrix3::identity(), k, Matrix3::zeros()),
+                    None => (set_up_inertia(&m.blocks, s), kt[s], kr[s]),
+                };
+                DampingMatrices::new(m.blocks.mass[s], &inertia, &kt, &kr, zeta, dt).map_err(|e| {
                     SceneError::invalid(
                         format!("blocks[{}]", self.order[s]),
                         format!("mass damping cannot be set up for this block: {e}"),

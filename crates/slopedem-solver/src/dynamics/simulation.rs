@@ -38,7 +38,7 @@ pub struct Simulation {
 pub struct EnergyTotals {
     /// Kinetic energy Ek of the free blocks (seed eq. 22).
     pub kinetic: f64,
-    /// Elastic energy in the lumped points' springs.
+    /// Elastic energy in the lumped points' springs and deformable blocks' internal springs.
     pub elastic: f64,
     /// Work dissipated by Mohr–Coulomb slip since the start.
     pub dissipated: f64,
@@ -147,7 +147,7 @@ impl Simulation {
         let m = &self.built.model;
         EnergyTotals {
             kinetic: m.blocks.kinetic.iter().sum(),
-            elastic: m.contacts.elastic.iter().sum(),
+            elastic: m.contacts.elastic.iter().sum::<f64>() + m.deformable.elastic_energy(),
             dissipated: m.contacts.dissipated.iter().sum(),
             gravity_work: gravity_work(m),
             loads_work: m.loads.work(),

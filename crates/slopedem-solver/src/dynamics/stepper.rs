@@ -1,6 +1,7 @@
 //! The passes of one step, with the [`StepPlan`]'s choices resolved to monomorphised kernels.
 //! Their order (kick, drift, synchronise) is [`super::Simulation`]'s alone.
 
+use super::deformable::{group_flags, internal_pass, Internal};
 use super::integrate::{self, KickMode};
 use super::kernel::contact_pass;
 use super::loads::{anchor_pass, water_pass, Anchored};
@@ -57,6 +58,13 @@ impl Stepper {
         let dt_shear = if first { 0.0 } else { self.dt };
         let p = self.plan;
         let track = mode.track && p.sliding_flags;
+        if p.deformable {
+            if p.rotation {
+                internal_pass::<true>(m)
+            } else {
+                internal_pass::<false>(m)
+            }
+        }
         macro_rules! pass {
             ($r:literal, $c:literal, $d:literal, $t:literal) => {
                 contact_pass::<$r, $c, $d, $t>(
@@ -105,6 +113,9 @@ impl Stepper {
             drift: mode.drift,
         };
         self.block_terms(m, km);
+        if p.deformable && track {
+            group_flags(m);
+        }
     }
 
     /// The block pass with the scene's [`super::terms::BlockTerm`]s: the plan picks the tuple
@@ -115,21 +126,37 @@ impl Stepper {
         let (b, c) = (&mut m.blocks, &m.contacts);
         let damping = MassDamping(&m.mass_damping);
         let anchored = Anchored::of(&m.loads);
+        let internal = Internal(&m.deformable.force);
         let (dt, ch) = (self.dt, &self.block_chunks[..]);
         macro_rules! pass {
             ($rot:literal, $terms:expr) => {
                 integrate::block_pass::<$rot, _>(b, c, &$terms, dt, ch, km)
             };
         }
-        match (self.plan.rotation, md, self.plan.anchors) {
-            (false, false, false) => pass!(false, (gravity, ())),
-            (false, true, false) => pass!(false, (gravity, damping)),
-            (true, false, false) => pass!(true, (gravity, ())),
-            (true, true, false) => pass!(true, (gravity, damping)),
-            (false, false, true) => pass!(false, (gravity, (anchored, ()))),
-            (false, true, true) => pass!(false, (gravity, (anchored, damping))),
-            (true, false, true) => pass!(true, (gravity, (anchored, ()))),
-            (true, true, true) => pass!(true, (gravity, (anchored, damping))),
+        // Loads first, then the one term that integrates the kick (mass damping).
+        macro_rules! damped {
+            ($rot:literal, $loads:expr) => {
+                if md {
+                    pass!($rot, (gravity, ($loads, damping)))
+                } else {
+                    pass!($rot, (gravity, ($loads, ())))
+                }
+            };
+        }
+        macro_rules! loads {
+            ($rot:literal) => {
+                match (self.plan.anchors, self.plan.deformable) {
+                    (false, false) => damped!($rot, ()),
+                    (true, false) => damped!($rot, anchored),
+                    (false, true) => damped!($rot, internal),
+                    (true, true) => damped!($rot, (anchored, internal)),
+                }
+            };
+        }
+        if self.plan.rotation {
+            loads!(true)
+        } else {
+            loads!(false)
         }
     }
 

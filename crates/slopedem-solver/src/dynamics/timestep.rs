@@ -8,7 +8,9 @@
 //!   ω_max² ≤ max_s 2·Σ_i k_i·(1/m_s + r_i²/I_min,s)
 //!
 //! (without the rotation term when rotation is off); a bolt's axial and dowel springs enter
-//! the rows of its two blocks the same way, at the arms of its ends. This bounds every natural frequency of
+//! the rows of its two blocks the same way, at the arms of its ends, and a deformable block's
+//! internal springs add their own Gershgorin row to each of its points (seed section 4.3:
+//! the stiffer of joints and blocks governs). This bounds every natural frequency of
 //! the assembled system, translation and rotation coupled, so the central-difference scheme
 //! is stable for Δt ≤ 2/ω_max. Contact dashpots are evaluated at the half step (lagged), which
 //! lowers the limit: with η ≥ every modal damping rate (the same row sum over the dashpots),
@@ -83,6 +85,13 @@ pub fn frequency_bound(model: &Model, rotation: bool) -> TimeStepBound {
             if let Some(d) = dowel {
                 kk[s] += d.stiffness * w(d.arms[side]);
             }
+        }
+    }
+    // A deformable block's internal springs: each point's Gershgorin row of the stiffness,
+    // Σ_j ‖K_ij‖/m_i, already the whole row (the contact rows above are doubled below).
+    for blk in &model.deformable.blocks {
+        for (s, row) in blk.range().zip(blk.row_bounds) {
+            kk[s] += 0.5 * row;
         }
     }
     let (mut omega2, mut eta, mut gov) = (0.0f64, 0.0f64, None);

@@ -17,7 +17,7 @@ pub use loads::{
     BaseAcceleration, BaseMotionSpec, BoltSpec, ForceSpec, LoadsSpec, SeismicSpec, WaterSpec,
     MAX_BOLTS, MAX_FORCES, MAX_RECORD_SAMPLES,
 };
-pub use validate::{block_polyhedron, MAX_LP_REFINE};
+pub use validate::{block_polyhedron, box_rotation, MAX_LP_REFINE};
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -164,6 +164,25 @@ pub struct BlockSpec {
     /// Initial angular velocity, rad/s, world frame (free blocks only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angular_velocity: Option<[f64; 3]>,
+    /// Makes a free `box` block the seed's deformable 25-point system (contract 1.1 §7;
+    /// [`crate::deformable`]); absent: the block is rigid.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deformable: Option<DeformableSpec>,
+}
+
+/// `blocks[].deformable`: the rock of a deformable block (contract 1.1 §7).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DeformableSpec {
+    /// Young's modulus E of the intact rock, Pa (> 0).
+    pub young: f64,
+    /// Poisson's ratio ν, 0 ≤ ν < 0.5.
+    pub poisson: f64,
+    /// Indentation η of the lumped points toward the centroid (seed Fig. 7), 0 ≤ η ≤
+    /// [`crate::deformable::MAX_INDENT`]; default 0 (the LPs lie on the faces). With η > 0
+    /// the joint's springs become the rock layer between the indented points, K_n = E/(η·L).
+    #[serde(default)]
+    pub indent: f64,
 }
 
 /// `"box": {"center", "size", "rotation"}`.
@@ -609,6 +628,9 @@ impl Scene {
     pub fn initial(&self) -> Initial {
         match self.control.initial {
             Some(i) => i,
+            // The equilibrium start does not model deformable blocks' internal springs (their
+            // validation rejects asking for it).
+            None if self.has_deformable() => Initial::AtRest,
             None if self.slope.is_some()
                 || self.control.analysis == Analysis::Fos
                 || self.base_motion().is_some() =>
@@ -617,6 +639,13 @@ impl Scene {
             }
             None => Initial::AtRest,
         }
+    }
+
+    /// Whether some block is deformable (`blocks[].deformable`).
+    pub fn has_deformable(&self) -> bool {
+        self.blocks
+            .as_ref()
+            .is_some_and(|b| b.iter().any(|b| b.deformable.is_some()))
     }
 
     /// The scene's base-motion record (`loads.base_motion`), if any.

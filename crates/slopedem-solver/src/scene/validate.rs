@@ -1,7 +1,9 @@
 //! Value checks of a deserialised scene. Each failure names the JSON path and says what is
 //! wrong; the first failure is returned.
 
-use super::{BlockSpec, ContactsSpec, Control, JointSpec, LpRule, Scene, SceneError, StopMode};
+use super::{
+    BlockSpec, BoxSpec, ContactsSpec, Control, JointSpec, LpRule, Scene, SceneError, StopMode,
+};
 use crate::geometry::{ConvexPolyhedron, PolyhedronError, Vec3};
 use std::collections::{BTreeSet, HashSet};
 
@@ -219,6 +221,9 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
         }
         let solid = block_polyhedron(&path, b)?;
         let props = massive_enough(&path, &solid, scene.materials[&b.material].density)?;
+        if let Some(d) = &b.deformable {
+            validate_deformable(&format!("{path}.deformable"), b, d)?;
+        }
         centroids.push((props.centroid, solid.aabb()));
         for (name, v) in [
             ("velocity", &b.velocity),
@@ -236,7 +241,85 @@ fn validate_blocks(scene: &Scene, blocks: &[BlockSpec]) -> R {
     if blocks.iter().all(|b| b.fixed) {
         return Err(err("blocks", "every block is fixed: nothing would move"));
     }
+    deformable_limits(scene, blocks)?;
     reject_coincident(blocks, &centroids, scene.contacts.tolerance)
+}
+
+/// A deformable block (contract 1.1 §7): a free box with rock moduli and an indentation the
+/// 25-point masses can match ([`crate::deformable::MAX_INDENT`]).
+fn validate_deformable(path: &str, b: &BlockSpec, d: &super::DeformableSpec) -> R {
+    if b.box_.is_none() {
+        return Err(err(
+            path,
+            "only a box block can be deformable (the seed's 25-point system is a parallelepiped)",
+        ));
+    }
+    if b.fixed {
+        return Err(err(
+            path,
+            "a fixed block never moves, so it cannot deform: drop deformable or fixed",
+        ));
+    }
+    positive(&format!("{path}.young"), d.young)?;
+    let nu = d.poisson;
+    finite(&format!("{path}.poisson"), nu)?;
+    if !(0.0..0.5).contains(&nu) {
+        return Err(err(
+            format!("{path}.poisson"),
+            format!("must be in [0, 0.5), got {nu}"),
+        ));
+    }
+    let eta = d.indent;
+    let max = crate::deformable::MAX_INDENT;
+    finite(&format!("{path}.indent"), eta)?;
+    if !(0.0..=max).contains(&eta) {
+        return Err(err(
+            format!("{path}.indent"),
+            format!("must be in [0, {max}], got {eta}: further in, no point masses match the block's moment of inertia"),
+        ));
+    }
+    Ok(())
+}
+
+/// What deformable blocks cannot be combined with yet, named at its path: the equilibrium
+/// start, water pressure, and point loads on a deformable block (bolts are checked at set-up,
+/// where their blocks are found).
+fn deformable_limits(scene: &Scene, blocks: &[BlockSpec]) -> R {
+    let deformable: HashSet<&str> = blocks
+        .iter()
+        .filter(|b| b.deformable.is_some())
+        .map(|b| b.id.as_str())
+        .collect();
+    if deformable.is_empty() {
+        return Ok(());
+    }
+    if scene.control.initial == Some(super::Initial::Equilibrium) {
+        return Err(err(
+            "control.initial",
+            "the equilibrium start does not model the internal springs of deformable blocks yet: use \"at_rest\" (the default for a scene with deformable blocks)",
+        ));
+    }
+    let Some(loads) = &scene.loads else {
+        return Ok(());
+    };
+    if loads.water.is_some() {
+        return Err(err(
+            "loads.water",
+            "water pressure on deformable blocks is not modelled yet",
+        ));
+    }
+    for (i, f) in loads.forces.iter().enumerate() {
+        if deformable.contains(f.block.as_str()) {
+            return Err(err(
+                format!("loads.forces[{i}].block"),
+                format!(
+                    "\"{}\" is deformable: point loads on deformable blocks are not modelled yet",
+                    f.block
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Rejects two blocks where the centroid of one lies inside the other (deeper than
@@ -386,6 +469,27 @@ fn massive_enough(
     Ok(props)
 }
 
+/// The rotation of a box (box frame → world), with errors at `path` (the box's own path).
+pub fn box_rotation(path: &str, bx: &BoxSpec) -> Result<nalgebra::UnitQuaternion<f64>, SceneError> {
+    let Some(r) = &bx.rotation else {
+        return Ok(nalgebra::UnitQuaternion::identity());
+    };
+    finite3(&format!("{path}.rotation.axis"), &r.axis)?;
+    finite(&format!("{path}.rotation.angle_deg"), r.angle_deg)?;
+    let axis = Vec3::from(r.axis);
+    let norm = axis.norm();
+    if norm == 0.0 || !norm.is_finite() {
+        return Err(err(
+            format!("{path}.rotation.axis"),
+            "must not be the zero vector",
+        ));
+    }
+    Ok(nalgebra::UnitQuaternion::from_axis_angle(
+        &nalgebra::Unit::new_unchecked(axis / norm),
+        r.angle_deg.to_radians(),
+    ))
+}
+
 /// Builds the polyhedron of a block spec (box or polyhedron), with errors at `path`.
 pub fn block_polyhedron(path: &str, b: &BlockSpec) -> Result<ConvexPolyhedron, SceneError> {
     match (&b.box_, &b.polyhedron) {
@@ -397,25 +501,7 @@ pub fn block_polyhedron(path: &str, b: &BlockSpec) -> Result<ConvexPolyhedron, S
             for (k, s) in bx.size.iter().enumerate() {
                 positive(&format!("{p}.size[{k}]"), *s)?;
             }
-            let rot = match &bx.rotation {
-                None => nalgebra::UnitQuaternion::identity(),
-                Some(r) => {
-                    finite3(&format!("{p}.rotation.axis"), &r.axis)?;
-                    finite(&format!("{p}.rotation.angle_deg"), r.angle_deg)?;
-                    let axis = Vec3::from(r.axis);
-                    let norm = axis.norm();
-                    if norm == 0.0 || !norm.is_finite() {
-                        return Err(err(
-                            format!("{p}.rotation.axis"),
-                            "must not be the zero vector",
-                        ));
-                    }
-                    nalgebra::UnitQuaternion::from_axis_angle(
-                        &nalgebra::Unit::new_unchecked(axis / norm),
-                        r.angle_deg.to_radians(),
-                    )
-                }
-            };
+            let rot = box_rotation(&p, bx)?;
             Ok(ConvexPolyhedron::cuboid(
                 Vec3::from(bx.center),
                 Vec3::from(bx.size),

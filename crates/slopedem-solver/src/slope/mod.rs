@@ -192,6 +192,7 @@ pub fn generate(scene: &Scene) -> Result<Assembly, SceneError> {
             faces,
         }),
         warnings: g.warnings,
+        deformable: Default::default(),
     })
 }
 

@@ -18,6 +18,11 @@ pub(crate) struct BoltSites {
 }
 
 impl BoltSites {
+    /// The (scene) blocks of each bolt's head and anchor.
+    pub(crate) fn blocks(&self) -> &[[usize; 2]] {
+        &self.blocks
+    }
+
     /// The sites of `scene`'s bolts among `polyhedra` (named by `ids`); errors name the bolt.
     pub(crate) fn find(
         scene: &Scene,
