@@ -240,3 +240,127 @@ fn deformable_input_errors_name_their_field() {
     let e = slopedem_solver::scene::parse_scene(&s.to_string()).expect_err("fixed");
     assert_eq!(e.path, "blocks[0].deformable", "{e}");
 }
+
+#[test]
+fn a_spinning_deformable_block_turns_as_the_rigid_block_and_stores_no_strain() {
+    // No gravity, no contacts: a 2 × 1 × 0.5 box spinning at ω about its z axis turns by ω·t;
+    // its co-rotated springs see only the centrifugal stretch, ρ·ω²·L²/E ~ 1e-5, not the
+    // turn's θ²/2 ~ 0.5 a fixed-frame spring would.
+    let w = 2.0;
+    let t = 0.5;
+    let v = json!({
+        "version": 1, "gravity": [0, 0, 0],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"default": {"kn": 1e10, "ks": 5e9, "friction_deg": 30}},
+        "blocks": [{"id": "b", "material": "rock",
+            "box": {"center": [1, 2, 3], "size": [2, 1, 0.5]},
+            "angular_velocity": [0, 0, w],
+            "deformable": {"young": 1e9, "poisson": 0.25}}],
+        "control": {"duration": t, "dt_factor": 0.1, "record_every": 100}
+    });
+    let r = crate::physics::run_value(&v, Some(1));
+    let b = r.blocks.iter().find(|b| b.id == "b").expect("b");
+    let turn = w * r.time;
+    assert!(
+        (b.rotation[2] - turn).abs() < 1e-4 * turn,
+        "{:?} vs {turn}",
+        b.rotation
+    );
+    assert!(
+        b.rotation[0].abs() + b.rotation[1].abs() < 1e-9,
+        "{:?}",
+        b.rotation
+    );
+    assert!(
+        (b.angular_velocity[2] - w).abs() < 1e-4 * w,
+        "{:?}",
+        b.angular_velocity
+    );
+    assert!(norm(b.displacement) < 1e-6, "{:?}", b.displacement);
+    let strain = b.strain.expect("strain");
+    assert!(strain.iter().all(|e| e.abs() < 1e-4), "{strain:?}");
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+#[test]
+fn deformable_results_do_not_depend_on_the_thread_count() {
+    // 8 × 8 cubes on a base: 1,600 points and 1,216 LP contacts, more than one parallel chunk
+    // of either pass.
+    let mut blocks = vec![json!({"id": "base", "material": "rock", "fixed": true,
+        "box": {"center": [4, 4, -0.5], "size": [8, 8, 1]}})];
+    for i in 0..8 {
+        for j in 0..8 {
+            blocks.push(json!({"id": format!("b{i}_{j}"), "material": "rock",
+                "box": {"center": [i as f64 + 0.5, j as f64 + 0.5, 0.5], "size": [1, 1, 1],
+                        "rotation": {"axis": [0, 0, 1], "angle_deg": 0}},
+                "velocity": [0.01 * i as f64, -0.02 * j as f64, 0.0],
+                "deformable": {"young": 1e9, "poisson": 0.2, "indent": 0.05 * (i % 2) as f64}}));
+        }
+    }
+    let v = json!({
+        "version": 1, "gravity": [0.0, 0.0, -G],
+        "materials": {"rock": {"density": RHO}},
+        "joints": {"default": {"kn": 1e11, "ks": 5e10, "friction_deg": 30}},
+        "blocks": blocks,
+        "control": {"duration": 1.0, "max_steps": 300, "dt_factor": 0.1, "record_every": 50,
+                    "damping": {"mass": 0.05, "contact": 0.02}}
+    });
+    let one = crate::physics::run_value(&v, Some(1));
+    let two = crate::physics::run_value(&v, Some(2));
+    assert_eq!(one.blocks, two.blocks);
+    assert_eq!(one.energy, two.energy);
+    assert!(one
+        .blocks
+        .iter()
+        .filter(|b| !b.fixed)
+        .all(|b| b.strain.is_some()));
+}
+
+/// A block of edges `size` on a 30° incline of friction φ 40°, deformable, `analysis`.
+fn block_on_30_degrees(size: [f64; 3], analysis: &str) -> serde_json::Value {
+    let mut v = bpec::incline(Some(1e10), 2.0);
+    v["blocks"][1]["box"]["size"] = json!(size);
+    v["blocks"][1]["box"]["center"] = json!([0.0, 0.0, 0.5 * size[2]]);
+    v["joints"]["default"]["friction_deg"] = json!(40.0);
+    v["control"]["analysis"] = json!(analysis);
+    v["control"]["damping"] = json!({"mass": 0.1, "contact": 0.0});
+    v
+}
+
+#[test]
+fn a_deformable_blocks_factor_of_safety_is_the_rigid_blocks() {
+    // F = tan φ / tan θ for a block sliding on a plane, within the search's tolerance.
+    let r = crate::physics::run_value(&block_on_30_degrees([2.0, 2.0, 1.0], "fos"), None);
+    let fos = r.fos.expect("a factor-of-safety result");
+    let exact = 40f64.to_radians().tan() / 30f64.to_radians().tan();
+    println!(
+        "F {} (bracket {:?}), tan φ/tan θ {exact}",
+        fos.factor, fos.bracket
+    );
+    assert!(
+        fos.bracket[0] <= exact + 0.01 && exact <= fos.bracket[1] + 0.01,
+        "{:?}",
+        fos.bracket
+    );
+    assert_eq!(fos.mechanism, vec!["b1".to_string()]);
+}
+
+#[test]
+fn a_deformable_cube_whose_weight_misses_its_lumped_points_is_warned() {
+    // On 30° the weight of a cube meets its base h/2·tan 30° = 0.29·L from the centre: inside
+    // the face, outside the BPEC LPs at ±L/4, so the LP model topples where the block stands.
+    let warned = |size: [f64; 3]| {
+        let mut v = block_on_30_degrees(size, "dynamic");
+        v["control"]["duration"] = json!(0.01);
+        let r = crate::physics::run_value(&v, None);
+        r.diagnostics
+            .warnings
+            .iter()
+            .any(|w| w.contains("\"b1\"") && w.contains("BPEC"))
+    };
+    assert!(warned([1.0, 1.0, 1.0]));
+    assert!(!warned([2.0, 2.0, 1.0]));
+}

@@ -402,10 +402,12 @@ pub fn bench_deformable(out_dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Replaces the text between the markers `<!-- bench deformable -->` and
-/// `<!-- /bench deformable -->` of `path` with `body`.
+/// The markers of the section `slopedem bench deformable` writes into a document.
+const SECTION: (&str, &str) = ("<!-- bench deformable -->", "<!-- /bench deformable -->");
+
+/// Replaces the text between the markers of [`SECTION`] in `path` with `body`.
 fn replace_section(path: &Path, body: &str) -> anyhow::Result<()> {
-    let (open, close) = ("<!-- bench deformable -->", "<!-- /bench deformable -->");
+    let (open, close) = SECTION;
     let text = std::fs::read_to_string(path)?;
     let (Some(a), Some(b)) = (text.find(open), text.find(close)) else {
         anyhow::bail!("{} has no {open} … {close} section", path.display());
@@ -413,6 +415,17 @@ fn replace_section(path: &Path, body: &str) -> anyhow::Result<()> {
     let out = format!("{}{open}\n{body}{}", &text[..a], &text[b..]);
     std::fs::write(path, out)?;
     Ok(())
+}
+
+/// The generated section of `text`, from its heading line to the closing marker (for a
+/// writer that regenerates the rest of the document: `slopedem bench stability`).
+pub fn generated_section(text: &str) -> Option<String> {
+    let (open, close) = SECTION;
+    let a = text.find(open)?;
+    let b = text[a..].find(close)? + a + close.len();
+    // Back to the heading that introduces it.
+    let start = text[..a].rfind("\n## ").map(|h| h + 1).unwrap_or(a);
+    Some(format!("\n{}\n", &text[start..b]))
 }
 
 /// docs/deformable-wave.svg: each bar's two gauge velocities against time in units of L/c

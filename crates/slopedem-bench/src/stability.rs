@@ -860,14 +860,22 @@ pub fn bench_stability(args: &super::StabilityArgs) -> anyhow::Result<()> {
     let rep = run_stability(&cfg)?;
     std::fs::create_dir_all(&args.out_dir)?;
     let md = args.out_dir.join("stability.md");
-    std::fs::write(&md, markdown(&rep)).with_context(|| format!("writing {}", md.display()))?;
+    write_markdown(&rep, &md)?;
     print_line(
         &json!({"bench": "stability", "wall_seconds": rep.wall_seconds, "cores": cores(), "markdown": md}),
     );
     Ok(())
 }
 
-/// Writes the report of an already-run bench (for callers that run it themselves).
+/// Writes the report of an already-run bench (for callers that run it themselves), keeping
+/// the deformable blocks' section of an existing file (`slopedem bench deformable` writes it).
 pub fn write_markdown(rep: &StabilityReport, path: &Path) -> anyhow::Result<()> {
-    std::fs::write(path, markdown(rep)).with_context(|| format!("writing {}", path.display()))
+    let mut text = markdown(rep);
+    if let Some(kept) = std::fs::read_to_string(path)
+        .ok()
+        .and_then(|old| super::deformable::generated_section(&old))
+    {
+        text.push_str(&kept);
+    }
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }

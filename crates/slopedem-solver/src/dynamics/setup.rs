@@ -113,9 +113,7 @@ pub fn build_model(
     support_warnings(
         &faces,
         &face_joints,
-        &props,
-        &density,
-        &fixed,
+        (&props, &density, &fixed, &deformable),
         &ids,
         scene,
         &mut warnings,
@@ -823,13 +821,19 @@ fn set_up_inertia(b: &BlockState, s: usize) -> Matrix3<f64> {
 /// with the overturning its own tilt adds, has no equilibrium although the rigid block stands
 /// ([`crate::contact::support::rocking`]): the rigid-block toppling verdict cannot be right
 /// there, and the result says so (issue 12).
-#[allow(clippy::too_many_arguments)]
+/// A deformable block's LPs are the seed's BPEC points (midpoints of face centre → corner,
+/// [`LpRule::CornerMidpoint`]) whatever `contacts.lp_rule`, and cannot be refined.
+type BlockInfo<'a> = (
+    &'a [MassProperties],
+    &'a [f64],
+    &'a [bool],
+    &'a HashMap<usize, DeformableBox>,
+);
+
 fn support_warnings(
     faces: &[ContactFace],
     face_joints: &[u32],
-    props: &[MassProperties],
-    density: &[f64],
-    fixed: &[bool],
+    (props, density, fixed, deformable): BlockInfo,
     ids: &[String],
     scene: &Scene,
     warnings: &mut Vec<String>,
@@ -857,15 +861,13 @@ fn support_warnings(
         }
         let f = &faces[list[0]];
         let other = if f.a == s { f.b } else { f.a };
-        let lps = lumped_points(&f.polygon, scene.contacts.lp_rule, scene.contacts.lp_refine);
-        let verdict = classify(
-            &f.polygon,
-            f.normal,
-            &lps,
-            scene.contacts.lp_rule,
-            props[s].centroid,
-            g,
-        );
+        let (rule, refine) = if deformable.contains_key(&s) {
+            (LpRule::CornerMidpoint, 0)
+        } else {
+            (scene.contacts.lp_rule, scene.contacts.lp_refine)
+        };
+        let lps = lumped_points(&f.polygon, rule, refine);
+        let verdict = classify(&f.polygon, f.normal, &lps, rule, props[s].centroid, g);
         let into = if f.b == s { f.normal } else { -f.normal };
         let kn = joint_names
             .get(face_joints[list[0]] as usize)
@@ -894,6 +896,7 @@ fn support_warnings(
         if let Some(Support::OnlyInsideFace(fix)) = verdict {
             let cure = match fix {
                 Some(r) => format!("contacts.lp_refine >= {r} resolves it"),
+                None if deformable.contains_key(&s) => "a deformable block's lumped points are the seed's BPEC points at the midpoints of face centre → corner, which no lp_refine moves".to_string(),
                 None => "no lp_refine up to 5 resolves it".to_string(),
             };
             warnings.push(format!(
