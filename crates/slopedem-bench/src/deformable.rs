@@ -470,6 +470,7 @@ fn wave_svg(waves: &[(f64, f64, Bar, WaveRun)], path: &Path) -> anyhow::Result<(
     }
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()?;
