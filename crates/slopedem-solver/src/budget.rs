@@ -23,6 +23,8 @@
 //!   recorded). The automatic time step is known only after set-up (it needs the contact
 //!   stiffness), so without `control.dt` the bound is max_steps / record_every. A factor-of-safety
 //!   search stores at most `fos.max_trials` + 1 such runs.
+//! - **deformable blocks**: [`DEFORMABLE_BLOCK_BYTES`] more each (their 25 bodies and LP
+//!   contacts).
 //! - **memory**: per block, vertex, contact, LP and record held in memory, the constants below
 //!   (measured on the 100³ grid and issue 19's runs, rounded up); plus, for a run started from
 //!   equilibrium (`control.initial`), the model state the start copies and its solve: the
@@ -34,6 +36,14 @@ use crate::scene::{Analysis, Scene, SceneError};
 /// Bytes per block through set-up and run: the model's 421 plus the polyhedron, its id and the
 /// scene's block spec while set-up holds them (measured 1.8 GB peak for the 100³ grid in all).
 pub const BLOCK_BYTES: u64 = 1_000;
+/// Bytes per deformable block beyond a rigid one (contract 1.1 §7), from its layout: 24 more
+/// bodies of about 1,100 bytes each (the model's block state, mass-damping matrices and
+/// internal force), its 25-point system and stiffness bounds (about 1,600), and its three
+/// faces' share of LP contacts, four contacts of four lanes per face instead of one
+/// (3 × 4 × (CONTACT_BYTES + 4·LP_BYTES) ≈ 7,900), rounded up; measured 29.6 KB a block
+/// (`slopedem run` of 30 × 30 × 2 cubes on a base for 20 steps: peak RSS 66.6 MB deformable,
+/// 13.3 MB rigid).
+pub const DEFORMABLE_BLOCK_BYTES: u64 = 40_000;
 /// Bytes per listed polyhedron vertex beyond a box's (the spec, the solid and its faces).
 pub const VERTEX_BYTES: u64 = 100;
 /// Bytes per contact: the model's 185 plus the contact face found at set-up.
@@ -145,6 +155,7 @@ impl Estimate {
 /// finite estimate.
 pub fn estimate(scene: &Scene) -> Estimate {
     let c = &scene.control;
+    let mut deformable = 0u64;
     let (blocks, vertices, faces, face_corners, polyhedron_vertices) =
         match (&scene.blocks, &scene.slope) {
             (Some(blocks), _) => {
@@ -152,6 +163,7 @@ pub fn estimate(scene: &Scene) -> Estimate {
                 let mut poly_vertices = 0u64;
                 let mut faces = 0u64;
                 let mut corners = 0u64;
+                deformable = blocks.iter().filter(|b| b.deformable.is_some()).count() as u64;
                 for b in blocks {
                     match &b.polyhedron {
                         Some(p) if b.box_.is_none() => {
@@ -231,7 +243,8 @@ pub fn estimate(scene: &Scene) -> Estimate {
         .saturating_add(contacts.saturating_mul(CONTACT_BYTES))
         .saturating_add(lp_bytes)
         .saturating_add(record_bytes)
-        .saturating_add(equilibrium_bytes);
+        .saturating_add(equilibrium_bytes)
+        .saturating_add(deformable.saturating_mul(DEFORMABLE_BLOCK_BYTES));
     Estimate {
         blocks,
         vertices,
@@ -492,6 +505,26 @@ mod tests {
 
     fn scene(text: &str) -> Scene {
         crate::scene::parse_scene(text).expect("example parses")
+    }
+
+    #[test]
+    fn a_deformable_block_counts_its_points_and_contacts() {
+        let text = include_str!("../../../examples/stack-of-five.json");
+        let rigid = scene(text);
+        let mut v: serde_json::Value = serde_json::from_str(text).expect("example");
+        let free = v["blocks"]
+            .as_array_mut()
+            .expect("blocks")
+            .iter_mut()
+            .filter(|b| b["fixed"] != serde_json::json!(true))
+            .map(|b| b["deformable"] = serde_json::json!({"young": 1e9, "poisson": 0.2}))
+            .count() as u64;
+        let deformable = scene(&v.to_string());
+        let (a, b) = (estimate(&rigid), estimate(&deformable));
+        assert_eq!(
+            b.memory_bytes - a.memory_bytes,
+            free * DEFORMABLE_BLOCK_BYTES
+        );
     }
 
     #[test]
