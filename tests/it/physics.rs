@@ -640,6 +640,34 @@ fn every_shared_example_runs_and_agrees_with_its_expectation() {
     assert!(n >= 8, "found {n} examples");
 }
 
+/// Every number as an f64, so that `1` and `1.0` compare equal.
+fn numbers_as_f64(v: &Value) -> Value {
+    match v {
+        Value::Number(x) => json!(x.as_f64().expect("a finite number")),
+        Value::Array(a) => Value::Array(a.iter().map(numbers_as_f64).collect()),
+        Value::Object(o) => Value::Object(
+            o.iter()
+                .map(|(k, x)| (k.clone(), numbers_as_f64(x)))
+                .collect(),
+        ),
+        _ => v.clone(),
+    }
+}
+
+#[test]
+fn the_deformable_column_example_is_the_benchs_ten_cube_column() {
+    // examples/deformable-column.json is `slopedem bench deformable`'s settlement scene (and
+    // tests/it/deformable.rs's), so its .expect.json holds the same run to ρg(Hz − z²/2)/E.
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/deformable-column.json"
+    ))
+    .unwrap();
+    let example: Value = serde_json::from_str(&text).unwrap();
+    let bench = slopedem_bench::deformable::ten_cubes(1e5, 0.0).scene();
+    assert_eq!(numbers_as_f64(&example), numbers_as_f64(&bench));
+}
+
 #[test]
 fn the_portable_and_the_simd_kernel_give_the_same_bits() {
     // The toppling slope rotates and slides 44 blocks on many faces (rounding of every kernel
