@@ -1050,6 +1050,17 @@ components:
         initial_rotation:
           $ref: "#/components/schemas/Vec3"
           description: "Equilibrium start only: rotation vector from the given orientation to the start, rad."
+        strain:
+          type: array
+          items: { type: number }
+          minItems: 6
+          maxItems: 6
+          description: |
+            Deformable blocks only (contract 1.1 §7; absent for rigid and fixed blocks): the
+            block's mean strain [exx, eyy, ezz, eyz, exz, exy], dimensionless, world frame,
+            tensor components (half the engineering shear strain), positive in extension. For a
+            deformable block `displacement` and `velocity` are its centroid point's, `rotation`
+            the best-fit (polar) rotation of its 25 points.
 
     InitialReport:
       description: |
@@ -1156,7 +1167,13 @@ components:
       properties:
         kn: { type: number, description: Normal stiffness per unit area, N/m³. }
         ks: { type: number, description: Shear stiffness per unit area, N/m³. }
-        pi1: { type: [number, "null"] }
+        pi1:
+          type: [number, "null"]
+          description: |
+            π1 = E/(L·Kn), dimensionless: for the `rock` and `infill` stiffness forms, and for a
+            joint with contacts of deformable blocks (contract 1.1 §7) the mean over their
+            lumped points of E/(L·Kn) with the Kn they use (the joint's, or with `indent` the
+            rock layer's) and E, L of the deformable block; else null.
         friction_deg: { type: number }
         cohesion: { type: number }
         tensile_strength: { type: number }
@@ -1536,7 +1553,9 @@ components:
               description: |
                 The start (contract 1.1 §1): at_rest (version 1: springs unloaded, gravity on at
                 once) or equilibrium (the static equilibrium within the joints' strength).
-                Default: equilibrium for slope scenes and analysis fos, at_rest otherwise.
+                Default: at_rest for a scene with deformable blocks (which reject equilibrium
+                at `control.initial`), else equilibrium for slope scenes, analysis fos and
+                base motion, at_rest otherwise.
             history:
               type: [object, "null"]
               additionalProperties: false
@@ -1711,3 +1730,38 @@ components:
               items: { type: array, items: { type: integer, minimum: 0 } }
         velocity: { $ref: "#/components/schemas/NullableVec3" }
         angular_velocity: { $ref: "#/components/schemas/NullableVec3" }
+        deformable:
+          type: [object, "null"]
+          additionalProperties: false
+          required: [young, poisson]
+          description: |
+            Makes the block deformable (contract 1.1 §7): the seed's BPEC 25-point system, the
+            centroid and 4 lumped points per face, with internal springs that deform as an
+            isotropic continuum of `young` and `poisson` would under uniform face tractions.
+            Free `box` blocks only: on a fixed block or a `polyhedron` it is rejected at
+            `blocks[i].deformable`. Not combined yet with `control.initial: "equilibrium"`,
+            `loads.water`, `loads.forces` on this block, or a bolt with an end in it (each
+            rejected at its path). Two deformable blocks in contact must share whole faces
+            (their lumped points opposite), else the scene is rejected at
+            `blocks[i].deformable`. Absent or null: the block is rigid.
+          properties:
+            young:
+              type: number
+              exclusiveMinimum: 0
+              description: Young's modulus E of the rock, Pa.
+            poisson:
+              type: number
+              minimum: 0
+              exclusiveMaximum: 0.5
+              description: Poisson's ratio ν, 0 ≤ ν < 0.5 (G = E/(2(1 + ν))).
+            indent:
+              type: number
+              minimum: 0
+              maximum: 0.18
+              default: 0
+              description: |
+                Indentation η of the lumped points toward the centroid (seed Fig. 7),
+                dimensionless, 0 to 0.18, default 0 (the points on the faces). With η > 0 the
+                joint's kn and ks are replaced by the rock layer between the indented points:
+                each deformable side adds η·L/(2E) (shear η·L/(2G)) of compliance, L the
+                block's size across the face, so two blocks of one rock give Kn = E/(η·L).
