@@ -5,6 +5,7 @@
 
 mod bad_input;
 mod browser;
+mod deformable;
 mod faults;
 mod generated_client;
 mod geometry;
