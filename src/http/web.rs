@@ -51,6 +51,10 @@ const TEXT: &str = "text/plain; charset=utf-8";
 
 /// The example scenes of the repository (examples/NAME.json).
 pub const EXAMPLES: &[(&str, &str)] = &[
+    (
+        "deformable-column",
+        include_str!("../../examples/deformable-column.json"),
+    ),
     ("open-pit", include_str!("../../examples/open-pit.json")),
     (
         "planar-slope",

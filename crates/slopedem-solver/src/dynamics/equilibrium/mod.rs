@@ -233,6 +233,10 @@ pub struct Equilibrium {
 /// Why an equilibrium could not be found.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EquilibriumError {
+    /// The model has deformable blocks, whose internal springs the static system does not
+    /// model (contract 1.1 §7: such a scene starts at rest).
+    #[error("the equilibrium start does not model the internal springs of deformable blocks")]
+    Deformable,
     /// The loads do not have one entry per free block.
     #[error("static loads give {got} blocks, the model has {expected} free blocks")]
     LoadsLength {
@@ -423,6 +427,9 @@ pub fn solve_equilibrium(
     opts: &EquilibriumOptions,
 ) -> Result<Equilibrium, EquilibriumError> {
     let t0 = Instant::now();
+    if !model.deformable.is_empty() {
+        return Err(EquilibriumError::Deformable);
+    }
     check_loads(model, loads)?;
     let prep = Prepared::new(model, opts)?;
     let rhs = prep.sys.rhs(model, loads, &[]);

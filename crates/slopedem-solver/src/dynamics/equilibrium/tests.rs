@@ -530,6 +530,11 @@ fn equilibrium_of_the_examples_has_a_small_residual() {
     assert!(names.len() >= 5);
     for p in names {
         let json = std::fs::read_to_string(&p).unwrap();
+        if crate::scene::parse_scene(&json).unwrap().has_deformable() {
+            // No equilibrium model of the internal springs: solve_equilibrium refuses them
+            // (tested below), and such a scene starts at rest.
+            continue;
+        }
         let built = build(&json);
         let m = &built.model;
         let loads = StaticLoads::gravity(m);
@@ -671,4 +676,13 @@ fn equilibrium_grid_timing() {
         );
         assert!(eq.residual < 1e-9);
     }
+}
+
+#[test]
+fn a_deformable_model_is_refused_by_name() {
+    let json = include_str!("../../../../../examples/deformable-column.json");
+    let built = build(json);
+    let loads = StaticLoads::gravity(&built.model);
+    let e = solve_equilibrium(&built.model, &loads, &Default::default()).expect_err("refused");
+    assert!(matches!(e, EquilibriumError::Deformable), "{e}");
 }
