@@ -4,12 +4,12 @@
 //! consecutive model indices, the centroid first. Contacts join points to points or to rigid
 //! blocks like any other bodies, so the contact pass, the kick, the damping, the energies and
 //! the stop rules see them unchanged. What is theirs:
-//! - [`internal_pass`], before the contact pass: each block's best-fit rotation R
+//! - the internal pass, before the contact pass: each block's best-fit rotation R
 //!   ([`crate::deformable::rotation`]), the internal spring forces in the frame R turns, and R
 //!   written as every point's turn, so that the lumped points' arms and normals (inset LPs,
 //!   seed Fig. 7) turn with the block;
 //! - [`Internal`], the block term that adds those forces in the kick;
-//! - [`group_flags`]: a block slides when any of its points does, and then all of them do.
+//! - the group flags: a block slides when any of its points does, and then all of them do.
 
 use super::model::{BlockState, Model};
 use super::par::SharedMut;
