@@ -1,11 +1,12 @@
 //! slopedem-solver: a face-to-face discrete element solver for rigid convex polyhedral rock
-//! blocks (Li & Wang 2004, "Selection study of computational parameters for DEM in
-//! geomechanics").
+//! blocks and the seed's deformable 25-point boxes (Li & Wang 2004, "Selection study of
+//! computational parameters for DEM in geomechanics").
 //!
 //! A pure, synchronous library: it knows nothing of HTTP, SQL or async. [`scene`] reads and
 //! validates the scene document, [`slope`] cuts a slope form into blocks, [`assembly`] turns
 //! either form into the blocks and contact faces set-up starts from, [`geometry`] holds convex polyhedra and their mass
 //! properties, [`contact`] finds the contact faces at set-up and places their lumped points,
+//! [`deformable`] is the BPEC mass–spring system of a deformable box,
 //! [`joint`] resolves joint stiffness and strength, [`dynamics`] compiles a
 //! [`dynamics::StepPlan`] and integrates the motion, [`analysis`] drives a run and its stop
 //! criteria, and [`result`] is the document it returns. The `slopedem` service and CLI and
