@@ -787,9 +787,9 @@ impl Built {
             .collect();
         let mats = (0..n_free)
             .map(|s| {
-                let owner = m.deformable.owner_of(s).map(|blk| {
-                    let k = m.deformable.blocks.partition_point(|b| b.first < blk.first);
-                    kblock[k] * (m.blocks.mass[s] / blk.points.total_mass())
+                let owner = m.deformable.owner_of(s).map(|k| {
+                    let total = m.deformable.blocks[k].points.total_mass();
+                    kblock[k] * (m.blocks.mass[s] / total)
                 });
                 let (inertia, kt, kr) = match owner {
                     Some(k) => (Matrix3::identity(), k, Matrix3::zeros()),

@@ -14,11 +14,14 @@ use crate::joint::JointLaw;
 use crate::scene::SceneError;
 
 impl Deformables {
-    /// The deformable block whose points include model index `i`, if any.
-    pub fn owner_of(&self, i: usize) -> Option<&DeformableBlock> {
-        let k = self.blocks.partition_point(|b| b.first as usize <= i);
-        let b = self.blocks.get(k.checked_sub(1)?)?;
-        b.range().contains(&i).then_some(b)
+    /// The index (into `blocks`) of the deformable block whose points include model index
+    /// `i`, if any.
+    pub fn owner_of(&self, i: usize) -> Option<usize> {
+        let k = self
+            .blocks
+            .partition_point(|b| b.first as usize <= i)
+            .checked_sub(1)?;
+        self.blocks[k].range().contains(&i).then_some(k)
     }
 }
 
@@ -145,7 +148,7 @@ pub(crate) fn point_contacts(
     };
     let gap = if f.gap > tolerance { f.gap } else { 0.0 };
     let (kn, ks) = layer_springs(law, (d, face), other);
-    let (e, l) = (d.spec.spec.young, d.spec.size[face_axis(face).0]);
+    let pi1 = d.spec.spec.young / (d.spec.size[face_axis(face).0] * kn);
     let mut out = Vec::with_capacity(4);
     for k in 0..4 {
         let area = overlap_area(&f.polygon, &quadrant(d, face, k), n_out);
@@ -155,38 +158,29 @@ pub(crate) fn point_contacts(
         let p_face = world_point(d, face_point(d.spec.size, face, k));
         let pt = d.first as usize + lp_index(face, k);
         let n = [n_out.x, n_out.y, n_out.z];
-        let c = match other {
+        // (a, b, the normal out of a, the LP's material point on a's face).
+        let (a, b, normal, on_a) = match other {
             None => {
                 // a: the rigid block, whose face point lies `gap` from the LP's face point.
                 let rigid = if lead == 0 { mb } else { ma };
                 let nr = scale(n, -1.0);
-                let p_r = sub(p_face, scale(nr, gap));
-                PointContact {
-                    a: rigid,
-                    b: pt,
-                    normal: nr,
-                    arm: sub(p_r, pos[rigid]),
-                    arm_b: add(sub(pos[rigid], pos[pt]), scale(nr, gap)),
-                    area,
-                    kn,
-                    ks,
-                    pi1: e / (l * kn),
-                }
+                (rigid, pt, nr, sub(p_face, scale(nr, gap)))
             }
             Some((d2, face2)) => {
                 let pt2 = opposite_lp(d, p_face, n_out, (d2, face2), ids)?;
-                PointContact {
-                    a: pt,
-                    b: pt2,
-                    normal: n,
-                    arm: sub(p_face, pos[pt]),
-                    arm_b: add(sub(pos[pt], pos[pt2]), scale(n, gap)),
-                    area,
-                    kn,
-                    ks,
-                    pi1: e / (l * kn),
-                }
+                (pt, pt2, n, p_face)
             }
+        };
+        let c = PointContact {
+            a,
+            b,
+            normal,
+            arm: sub(on_a, pos[a]),
+            arm_b: add(sub(pos[a], pos[b]), scale(normal, gap)),
+            area,
+            kn,
+            ks,
+            pi1,
         };
         out.push(c);
     }
